@@ -210,6 +210,9 @@ def mesh_options(f):
                      default=d.transfer, show_default=True,
                      help="Vertex radiance from elements of the same shape, side and "
                      "orientation, or the seed's plain average of all elements around."),
+        click.option("--transfer-radius", type=float, default=d.transfer_radius,
+                     show_default=True,
+                     help="Radius of the averaging kernel around each vertex (voxel sizes)."),
         click.option("--simple-points", type=click.Choice(["keep", "remove-hidden",
                                                             "remove-all"]),
                      default=d.simple_points, show_default=True,
@@ -218,7 +221,8 @@ def mesh_options(f):
         click.option("--min-size", type=float, default=d.min_size, show_default=True,
                      help="Never split a triangle smaller than this (voxel sizes)."),
         click.option("--size-limit", type=float, default=d.size_limit, show_default=True,
-                     help="sigma: small/large triangle limit (voxel sizes)."),
+                     help="sigma: small/large triangle limit (voxel sizes); 0: all triangles "
+                     "are large (split when s d l > 1)."),
         click.option("--sensitivity", type=float, default=d.sensitivity, show_default=True,
                      help="s: the higher, the more splitting."),
         click.option("--criterion", type=click.Choice(["interpolation", "seed"]),
@@ -239,8 +243,8 @@ def make_mesh_params(opts: dict):
     """Pop the mesh options out of ``opts`` into a MeshParams."""
     from .display import MeshParams
 
-    keys = ("mesh", "transfer", "simple_points", "min_size", "size_limit", "sensitivity",
-            "criterion", "control_density", "max_edge")
+    keys = ("mesh", "transfer", "transfer_radius", "simple_points", "min_size", "size_limit",
+            "sensitivity", "criterion", "control_density", "max_edge")
     return MeshParams(**{k: opts.pop(k) for k in keys})
 
 

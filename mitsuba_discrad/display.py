@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import subdivide, transfer
+from .transfer import DEFAULT_RADIUS
 
 MESH_MODES = ("adaptive", "uniform", "original")
 
@@ -34,10 +35,14 @@ class MeshParams:
 
     mesh: str = "adaptive"
     transfer: str = "restricted"
+    transfer_radius: float = DEFAULT_RADIUS  # kernel radius R, in voxel sizes
     simple_points: str = "keep"
     min_size: float = 1.0  # in voxel sizes
-    size_limit: float = 4.0  # sigma, in voxel sizes
-    sensitivity: float = 1.0  # s, per (radiance unit x voxel size), relative to the mean
+    # sigma, in voxel sizes; 0: every triangle is "large" and the criterion is s d l, which
+    # equidistributes the squared interpolation error (reports/subdivision: fewer facets for
+    # the same image error than the seed-like sigma = 4)
+    size_limit: float = 0.0
+    sensitivity: float = 8.0  # s, per (radiance unit x voxel size), relative to the mean
     control_density: int = 3
     criterion: str = "interpolation"  # or "seed" (see subdivide.split_decision)
     max_edge: float = 2.0  # uniform mode, in voxel sizes
@@ -63,6 +68,11 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
 
         raise DiscradError(f"--mesh {params.mesh!r} is not allowed; allowed: "
                            f"{', '.join(MESH_MODES)}")
+    if not params.transfer_radius > 0:
+        from .errors import DiscradError
+
+        raise DiscradError(f"--transfer-radius must be > 0 (voxel sizes), got "
+                           f"{params.transfer_radius}")
     els = result.elements
     h = els.grid.h
     keep = simple_point_mask(els, params.simple_points)
@@ -87,7 +97,8 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
             V, F = subdivide.uniform_subdivide(Vw, Fw, params.max_edge * h, params.max_faces)[:2]
         elif params.mesh == "adaptive":
             Vw, Fw, _ = subdivide.weld_vertices(V, F)
-            fn = transfer.face_radiance_fn(si, shape.N, index, L, 0, params.transfer)
+            fn = transfer.face_radiance_fn(si, shape.N, index, L, 0, params.transfer,
+                                           params.transfer_radius)
             # the radiance of the faces is compared on a display scale: relative to the mean
             V, F, st = subdivide.adaptive_subdivide(
                 Vw, Fw, lambda p, f, fn=fn: fn(p, f) / scale, min_size=params.min_size * h,
@@ -98,12 +109,15 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
         if params.mesh == "original":
             # keep the scene's own vertices (so that the solution can be attached to the
             # scene's meshes from XML): one value per vertex, no crease split
-            vals = transfer.vertex_radiance(shape, si, index, both, 0, params.transfer)
-            back = (transfer.vertex_radiance(shape, si, index, both, 1, params.transfer)
+            vals = transfer.vertex_radiance(shape, si, index, both, 0, params.transfer,
+                                            params.transfer_radius)
+            back = (transfer.vertex_radiance(shape, si, index, both, 1, params.transfer,
+                                             params.transfer_radius)
                     if shape.two_sided else None)
         else:
             V, F, vals, back = crease_split(V, F, si, index, both, params.transfer,
-                                            two_sided=shape.two_sided)
+                                            two_sided=shape.two_sided,
+                                            radius=params.transfer_radius)
         stats["faces"] = int(len(F))
         stats["seconds"] = time.perf_counter() - t0
         out.append(DisplayMesh(shape.id, np.asarray(V, np.float64), np.asarray(F, np.int64),
@@ -148,7 +162,8 @@ def simple_point_mask(els, mode: str = "keep") -> np.ndarray:
     return keep_voxel[inv.ravel()]
 
 
-def crease_split(V, F, shape_index, index, values, mode="restricted", two_sided=False):
+def crease_split(V, F, shape_index, index, values, mode="restricted", two_sided=False,
+                 radius: float = transfer.DEFAULT_RADIUS):
     """Vertex values for Gouraud shading, with vertices split where the surface creases.
 
     A vertex shared by faces of very different orientation (a box's edge) cannot carry one
@@ -163,18 +178,20 @@ def crease_split(V, F, shape_index, index, values, mode="restricted", two_sided=
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64)
     if mode == "plain" or len(F) == 0:
-        vals = transfer.vertex_radiance(None, shape_index, index, values, 0, mode, V=V, F=F)
-        back = (transfer.vertex_radiance(None, shape_index, index, values, 1, mode, V=V, F=F)
+        vals = transfer.vertex_radiance(None, shape_index, index, values, 0, mode, radius,
+                                        V=V, F=F)
+        back = (transfer.vertex_radiance(None, shape_index, index, values, 1, mode, radius,
+                                         V=V, F=F)
                 if two_sided else None)
         return V, F, vals, back
     N, A, _ = transfer.face_geometry(V, F)
     cls_v, CN, vals, inv = transfer._corner_classes(
-        index, V, F, N, A, shape_index, values, 0, mode, transfer.DEFAULT_RADIUS,
+        index, V, F, N, A, shape_index, values, 0, mode, radius,
         transfer.DEFAULT_CREASE_ANGLE, transfer.DEFAULT_MIN_COS)
     back = None
     if two_sided:
         back = np.asarray(index.radiance_at(V[cls_v], -CN, shape_index, 1, values, mode,
-                                            transfer.DEFAULT_RADIUS, transfer.DEFAULT_MIN_COS))
+                                            radius, transfer.DEFAULT_MIN_COS))
         back = back.reshape(len(cls_v), -1)
     return V[cls_v], inv.reshape(-1, 3), vals, back
 

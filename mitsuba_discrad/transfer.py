@@ -9,6 +9,13 @@ surface points:
 over the elements ``e`` whose centroid ``p_e`` lies in the ball of radius ``R`` around ``x``
 (``A_e`` element area, ``h`` voxel size; the biweight kernel goes smoothly to zero at ``R``).
 
+The radius defaults to 2 voxel sizes (``--transfer-radius``).  Element centroids lie about one
+voxel apart, so a ball of one voxel holds only a few of them and the reconstructed field ripples
+at the voxel scale (flat spots around each centroid, steep steps between); two voxels smooth the
+ripple out without moving shadow edges by more than the voxel scale.  Measured against Mitsuba's
+path tracer (160x160, 64 spp, resolution 64, display mesh of 0.5 voxel edges): relMSE on the
+Cornell box 3.6e-4 at R = 1, 3.1e-4 at R = 2, 3.3e-4 at R = 3; on ``room`` 0.040, 0.025, 0.022.
+
 Two element selections (``mode``):
 
 ``"restricted"`` (default)
@@ -47,7 +54,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 MODES = ("restricted", "plain")
-DEFAULT_RADIUS = 1.0
+DEFAULT_RADIUS = 2.0
 DEFAULT_MIN_COS = 0.5
 DEFAULT_CREASE_ANGLE = 30.0
 _BATCH = 100_000

@@ -7,6 +7,7 @@ import pytest
 
 from mitsuba_discrad.subdivide import adaptive_subdivide, mesh_edges, uniform_subdivide
 from mitsuba_discrad.transfer import (
+    DEFAULT_RADIUS,
     ElementIndex,
     corner_radiance,
     element_index,
@@ -17,6 +18,27 @@ from mitsuba_discrad.transfer import (
 )
 
 LUM = np.array([0.2126, 0.7152, 0.0722])
+
+
+def _ramp_ripple(radius):
+    """Largest deviation (in voxel sizes) of the reconstruction of L = x over a regular grid of
+    elements (one per voxel, unit voxels) from x itself, along a line between element rows."""
+    g = np.arange(-10, 11) + 0.5
+    X, Y = np.meshgrid(g, g)
+    P = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
+    z = np.zeros(len(P), int)
+    idx = ElementIndex(P, np.tile([0.0, 0.0, 1.0], (len(P), 1)), np.ones(len(P)), z, z, 1.0)
+    x = np.linspace(-3, 3, 601)
+    Q = np.column_stack([x, np.full_like(x, 0.3), np.zeros_like(x)])
+    return float(np.abs(idx.radiance_at(Q, [0.0, 0.0, 1.0], 0, 0, P[:, 0], radius=radius)
+                        - x).max())
+
+
+def test_default_kernel_reproduces_a_ramp_without_voxel_ripple():
+    # a kernel of one voxel holds a few centroids: flat spots around each, steps between
+    # (0.10 voxel off a linear ramp); the default two voxels stay within 0.03 of it
+    assert _ramp_ripple(1.0) > 0.08
+    assert _ramp_ripple(DEFAULT_RADIUS) < 0.03
 
 
 # -- synthetic elements ----------------------------------------------------------------------------
@@ -156,7 +178,7 @@ def test_cube_corner_does_not_average_across_edges():
     s = S()
     s.V, s.F, s.N = V, F, FN / np.linalg.norm(FN, axis=1, keepdims=True)
     vr = vertex_radiance(s, 0, idx, Lv)
-    assert set(np.unique(vr)) <= {1.0, 2.0, 3.0, 4.0, 5.0, 6.0}  # one face's value, no blend
+    assert set(np.unique(np.round(vr, 9))) <= {1.0, 2.0, 3.0, 4.0, 5.0, 6.0}  # no blend
     vp = vertex_radiance(s, 0, idx, Lv, mode="plain")
     assert not set(np.unique(np.round(vp, 6))) <= {1.0, 2.0, 3.0, 4.0, 5.0, 6.0}
     vn = vertex_normals(V, F)  # area-weighted: points outwards, into the corner's octant

@@ -47,8 +47,8 @@ from ..solution import jsonable
 METHODS = ("discrad", "path", "bake", "ptracer")
 SOLVE_KEYS = ("method", "solver", "resolution", "voxel_size", "sphere_radius", "nodes", "tol",
               "max_iterations", "direct", "direct_samples")
-MESH_KEYS = ("mesh", "transfer", "simple_points", "min_size", "size_limit", "sensitivity",
-             "control_density", "max_edge")
+MESH_KEYS = ("mesh", "transfer", "transfer_radius", "simple_points", "min_size", "size_limit",
+             "sensitivity", "criterion", "control_density", "max_edge")
 CREASE_COS = np.cos(np.radians(30.0))
 
 _WARM: set = set()

@@ -23,8 +23,13 @@ import numpy as np
 from mitsuba_discrad import load_scene, solution
 from mitsuba_discrad.display import MeshParams, display_meshes
 from mitsuba_discrad.pipeline import Params, solve_scene
-from mitsuba_discrad.render import (integrator_dict, make_sensor, render_image, render_solution,
-                                    write_images)
+from mitsuba_discrad.render import (
+    integrator_dict,
+    make_sensor,
+    render_image,
+    render_solution,
+    write_images,
+)
 
 HERE = Path(__file__).parent
 RES = (160, 160)
