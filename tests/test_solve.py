@@ -128,3 +128,27 @@ def test_cornell_box_matches_path_tracer():
         got, want = np.array(s["mean_radiance"]), ref[s["id"]]["mean"]
         c = int(np.argmax(want))  # the channel that carries the light (green wall: G)
         assert abs(got[c] / want[c] - 1) < 0.03, (s["id"], got, want)
+
+
+@pytest.mark.parametrize("method", ["lines", "sphere"])
+@pytest.mark.parametrize("resolution", [24, 48])
+def test_closed_two_sided_shell_does_not_leak(resolution, method):
+    """A lamp inside a closed two-sided sphere shell in a black world: nothing can light the
+    shell's outside.  Neighbouring facets of a curved shell share voxels; the inside of one
+    must not pass for a neighbour of the outside of the next (it did: the room's lampshade
+    was 3.4x too bright outside)."""
+    d = {"type": "scene",
+         "shell": {"type": "sphere", "radius": 0.5,
+                   "bsdf": {"type": "twosided", "material": {"type": "diffuse"}}},
+         "lamp": {"type": "sphere", "radius": 0.1,
+                  "emitter": {"type": "area", "radiance": {"type": "rgb", "value": 10.0}}}}
+    r = solve_scene(load_scene(d), Params(resolution=resolution, sphere_radius=4,
+                                          method=method))
+    els = r.elements
+    shell = els.shape == els.shape_ids.index("shell")
+    outside, inside = shell & (els.side == 0), shell & (els.side == 1)
+    assert np.all(np.einsum("ij,ij->i", els.n[outside], els.p[outside]) > 0)  # faces out
+    assert r.L[inside].mean() > 0.1
+    # lines: exactly nothing; sphere (rays from jittered centroids): below 1e-4 of the inside
+    # (before the fix: 0.5 of it at the worst element)
+    assert r.L[outside].max() <= (0.0 if method == "lines" else 1e-4 * r.L[inside].mean())

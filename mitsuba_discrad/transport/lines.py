@@ -16,7 +16,10 @@ without bias; each receiver's weights are finally normalised to sum to one.  One
 then costs O(elements x directions) gathers.  Guards measured to matter (``../shared/method.md``):
 
 * never take an element of the receiver's own surface (same shape, orientation bin and side) as
-  its neighbour, and accept only neighbours in front of the receiver's tangent plane;
+  its neighbour, nor the other side of its own shape in its voxel or one touching it (the back of
+  the next facet of a thin curved shell: the centre ray meets that facet's plane inside the
+  facet's box but beside the facet, behind the surface; the room's lampshade was 3.4x too bright
+  outside), and accept only neighbours in front of the receiver's tangent plane;
 * order by where the centre ray meets each element's plane, not by centroids (a luminaire just
   under a ceiling, the two sides of a thin wall);
 * insert each element into every line that meets it (no coverage holes, no dilated emitters);
@@ -131,6 +134,7 @@ def gather_direction(els: Elements, omega: np.ndarray, weight: float, spacing: f
     e, line, t = e[order], line[order], t[order]
     k = len(e)
     grp = els.group[e]
+    shp, sde, ijk = els.shape[e], els.side[e], els.ijk[e]
     P = els.p[e]
     Nn = els.n[e]
     d = ndw[e]
@@ -158,7 +162,12 @@ def gather_direction(els: Elements, omega: np.ndarray, weight: float, spacing: f
             # found: facing the receiver -> source; facing away -> blocked; an entry that
             # touches the receiver (a shared edge) counts only if it faces it
             facing = d[mm] * sign < 0
-            ok = same_line & ~masked[mm] & (grp[mm] != grp[pending]) & (
+            # the other side of the receiver's own shape in the receiver's voxel or one
+            # touching it lies behind the surface (a facet of a thin curved shell whose plane
+            # the ray meets inside the facet's box but beside the facet): look past it
+            other_side = (shp[mm] == shp[pending]) & (sde[mm] != sde[pending]) & (
+                np.abs(ijk[mm] - ijk[pending]).max(axis=1) <= 1)
+            ok = same_line & ~masked[mm] & ~other_side & (grp[mm] != grp[pending]) & (
                 ((t[mm] - t[pending]) * sign > eps) | facing) & (
                 np.einsum("ij,ij->i", P[mm] - P[pending], Nn[pending]) > 0)
             found = ok

@@ -12,7 +12,10 @@ Hit rules (the same as :mod:`.lines`, so that both methods agree):
 
 * ``j`` is met if the ray crosses ``j``'s plane (through ``p_j``, normal ``n_j``) at ``t > 0``
   inside ``j``'s box (half-open ``[box_min, box_max)``, flat axes closed);
-* ``j`` is skipped if it belongs to the receiver's own surface (``group``), if its centroid is not
+* ``j`` is skipped if it belongs to the receiver's own surface (``group``), if it is the other
+  side of the receiver's own shape in the receiver's voxel or one touching it (neighbouring facets
+  of a thin curved shell: the ray meets the plane of the next facet's back inside that facet's
+  box but beside the facet, behind the surface), if its centroid is not
   in front of the receiver's tangent plane (``(p_j - p_i) . n_i <= 0``), if it is parallel to the
   ray, or if it touches the receiver (``t <= eps``) without facing it;
 * the smallest ``t`` wins; two candidates within ``eps = 1e-4 h`` prefer the one facing the ray
@@ -88,6 +91,10 @@ class _Device:
         self.LO = F((lo - tol).ravel())
         self.HI = F(np.where(flat, hi + tol, hi - tol).ravel())
         self.G = mi.UInt32(np.unique(els.group, return_inverse=True)[1].astype(np.uint32))
+        # (shape, side) of each element and its voxel: the other side of the receiver's own
+        # shape in a voxel touching the receiver's is skipped (see the hit rules)
+        self.SS = mi.UInt32((els.shape.astype(np.int64) * 2 + els.side).astype(np.uint32))
+        self.IJK = mi.Int32(np.ascontiguousarray(els.ijk, np.int32).ravel())
         self.O = F(np.ascontiguousarray(origins).ravel())
         self.W = F(np.ascontiguousarray(omega, np.float64).ravel())
         self.coarse = mi.Int32(bm.coarse)
@@ -112,6 +119,8 @@ def _march(dev, recv, oidx, didx):
     o = dr.gather(V3d, dev.O, oidx)
     d = dr.gather(V3d, dev.W, didx)
     gi = dr.gather(U, dev.G, recv)
+    ssi = dr.gather(U, dev.SS, recv)
+    ijk_i = dr.gather(V3i, dev.IJK, recv)
     pi_ = dr.gather(V3d, dev.P, recv)
     ni = dr.gather(V3d, dev.N, recv)
     org = V3d(ox, oy, oz)
@@ -145,12 +154,15 @@ def _march(dev, recv, oidx, didx):
             nj = dr.gather(V3d, dev.N, j)
             lo = dr.gather(V3d, dev.LO, j)
             hi = dr.gather(V3d, dev.HI, j)
+            ssj = dr.gather(U, dev.SS, j)
+            near = dr.all(dr.abs(dr.gather(V3i, dev.IJK, j) - ijk_i) <= 1)
+            other_side = ((ssj >> 1) == (ssi >> 1)) & ((ssj & 1) != (ssi & 1)) & near
             dn = dr.dot(nj, d)
             t = dr.dot(nj, pj - o) / dn
             X = dr.fma(d, t, o)
             fac = dn < 0
-            ok = ((gj != gi) & (dr.dot(pj - pi_, ni) > 0) & (dr.abs(dn) > 1e-7) & (t > 0)
-                  & ((t > eps) | fac) & dr.all((X >= lo) & (X < hi)))
+            ok = ((gj != gi) & ~other_side & (dr.dot(pj - pi_, ni) > 0) & (dr.abs(dn) > 1e-7)
+                  & (t > 0) & ((t > eps) | fac) & dr.all((X >= lo) & (X < hi)))
             close = dr.abs(t - t_b) <= eps
             better = ok & (~found | (t < t_b - eps) | (close & (
                 (fac & ~facing_b) | (~(fac ^ facing_b) & (t < t_b)))))
