@@ -1,13 +1,23 @@
 """Facets versus image error: adaptive subdivision (seed 3.2) against uniform subdivision.
 
-One solve per scene; display meshes built from the same solution with uniform subdivision at a
-ladder of edge lengths and with adaptive subdivision at a ladder of sensitivities; each rendered
-with the preview integrator (primary visibility, Gouraud radiance: exactly the display error).
-Errors: relMSE against Mitsuba's path tracer (``REF_SPP`` spp, the truth the display should
-approach) and against the finest uniform mesh's image (the converged display of this solution,
-which also contains the solution's own per-element noise).
-Writes ``results.json`` beside this file.  Run: ``.venv/bin/python reports/subdivision/compute.py``
-(about 2-4 minutes on 2 cores).
+One solve per scene (default parameters); display meshes built from the same solution with uniform
+subdivision at a ladder of edge lengths and with adaptive subdivision at ladders of sensitivities
+(the default criterion, the previous seed-like ``sigma = 4``, the seed's reading of the criterion,
+and the default criterion with a denser control lattice); each rendered with the preview
+integrator (primary visibility, Gouraud radiance: exactly what the display shows), all with the same
+pixel samples so that geometric edges alias identically.
+
+Errors (relMSE, eps 0.01):
+
+* ``relmse_vs_finest``: against the finest uniform display (0.25 voxel edges), the converged display
+  of this solution: the error the mesh alone adds;
+* ``relmse_vs_path``: against Mitsuba's path tracer, the mean of two independent references
+  (``relmse_vs_path_a`` / ``_b`` against each alone, to see how much the reference's own noise
+  moves the conclusions).
+
+Writes ``results.json`` and the stills beside this file.
+Run: ``.venv/bin/python reports/subdivision/compute.py`` (about 6 minutes on 2 cores; the path
+references are cached in ``~/.cache/mitsuba-discrad``).
 """
 
 from __future__ import annotations
@@ -16,108 +26,125 @@ import json
 import sys
 import tempfile
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 from mitsuba_discrad import load_scene, solution
+from mitsuba_discrad.compare.metrics import relmse
+from mitsuba_discrad.compare.reference import reference_image
 from mitsuba_discrad.display import MeshParams, display_meshes
 from mitsuba_discrad.pipeline import Params, solve_scene
-from mitsuba_discrad.render import (
-    integrator_dict,
-    make_sensor,
-    render_image,
-    render_solution,
-    write_images,
-)
+from mitsuba_discrad.render import render_solution, write_images
 
 HERE = Path(__file__).parent
 RES = (160, 160)
-SPP = 4
-REF_SPP = 2048
+SPP = 64
+REF_SPP = 1024  # per reference; two independent ones
+SEED = 1
+FINEST = 0.25  # voxel sizes
+UNIFORM = [8, 4, 2, 1, 0.5]
+# label -> (MeshParams fields, sensitivities); min_size FINEST so that every ladder can reach the
+# finest display's resolution
+LADDERS = {
+    "adaptive": ({}, [0.125, 0.25, 0.5, 1, 2, 4, 8, 16, 32, 64, 128]),
+    "adaptive-sigma4": ({"size_limit": 4.0}, [0.25, 0.5, 1, 2, 4, 8]),
+    "adaptive-density6": ({"control_density": 6}, [1, 4, 16]),
+    "adaptive-seed": ({"criterion": "seed", "size_limit": 4.0}, [0.25, 0.5, 1]),
+}
+STILL = ("adaptive", 8)  # the default mesh parameters (with min_size FINEST)
+KEYS = ("relmse_vs_finest", "relmse_vs_path", "relmse_vs_path_a", "relmse_vs_path_b")
 
 
-def relmse(x, ref):
-    return float(np.mean((x - ref) ** 2 / (ref**2 + 0.01)))
-
-
-def run(scene: str, resolution: int, uniform_edges, sensitivities, finest_edge: float) -> dict:
+def run(scene: str) -> dict:
     model = load_scene(scene)
-    result = solve_scene(model, Params(resolution=resolution))
+    result = solve_scene(model, Params())
     tmp = Path(tempfile.mkdtemp(prefix="discrad-subdiv-"))
 
-    def image(mp: MeshParams, tag: str):
+    def image(mp: MeshParams, tag: str, facets: bool = False):
         t0 = time.perf_counter()
         meshes = display_meshes(result, mp)
         secs = time.perf_counter() - t0
         d = tmp / tag
         solution.write(result, d, meshes, mp)
-        r = render_solution(model, d, "preview", SPP, RES)
+        r = render_solution(model, d, "preview", SPP, RES, seed=SEED, facets=facets)
         return r["image"], int(sum(len(m.F) for m in meshes)), secs
 
-    ref, ref_faces, _ = image(MeshParams(mesh="uniform", max_edge=finest_edge), "finest")
-    write_images(ref, HERE / f"{scene}-finest.exr")
-    sensor = make_sensor(model.mi_scene, RES, REF_SPP, seed=7)
-    path, path_secs = render_image(model.mi_scene, integrator_dict("path"), sensor, REF_SPP, 7)
-    write_images(path, HERE / f"{scene}-path-{REF_SPP}spp.exr")
+    finest, finest_faces, _ = image(MeshParams(mesh="uniform", max_edge=FINEST), "finest")
+    write_images(finest, HERE / f"{scene}-finest.exr")
+    refs = [reference_image(model, REF_SPP, RES, seed=s) for s in (0, 1000)]
+    path = 0.5 * (refs[0]["image"] + refs[1]["image"])
+    write_images(path, HERE / f"{scene}-path-{2 * REF_SPP}spp.exr")
+
+    def errors(img):
+        return {"relmse_vs_finest": relmse(img, finest), "relmse_vs_path": relmse(img, path),
+                "relmse_vs_path_a": relmse(img, refs[0]["image"]),
+                "relmse_vs_path_b": relmse(img, refs[1]["image"])}
+
     rows = []
-    for e in uniform_edges:
+    for e in UNIFORM:
         img, faces, secs = image(MeshParams(mesh="uniform", max_edge=e), f"u{e}")
-        rows.append({"mesh": "uniform", "max_edge": e, "faces": faces,
-                     "relmse": relmse(img, path), "relmse_vs_finest": relmse(img, ref),
-                     "seconds": secs})
+        rows.append({"mesh": "uniform", "max_edge": e, "faces": faces, "seconds": secs,
+                     **errors(img)})
         print(scene, rows[-1], file=sys.stderr)
-    for criterion, ladder in sensitivities.items():
+    for label, (fields, ladder) in LADDERS.items():
         for s in ladder:
-            mp = MeshParams(mesh="adaptive", sensitivity=s, min_size=finest_edge,
-                            max_faces=400_000, criterion=criterion)
-            img, faces, secs = image(mp, f"a{criterion}{s}")
-            rows.append({"mesh": f"adaptive-{criterion}", "sensitivity": s, "faces": faces,
-                         "relmse": relmse(img, path), "relmse_vs_finest": relmse(img, ref),
-                         "seconds": secs})
-            print(scene, rows[-1], file=sys.stderr)
-            if criterion == "interpolation" and s == ladder[len(ladder) // 2]:
+            mp = MeshParams(mesh="adaptive", sensitivity=s, min_size=FINEST, **fields)
+            img, faces, secs = image(mp, f"{label}{s}")
+            rows.append({"mesh": label, "sensitivity": s, "params": asdict(mp), "faces": faces,
+                         "seconds": secs, **errors(img)})
+            print(scene, {k: v for k, v in rows[-1].items() if k != "params"}, file=sys.stderr)
+            if (label, s) == STILL:
                 write_images(img, HERE / f"{scene}-adaptive.exr")
-                r = render_solution(model, tmp / f"a{criterion}{s}", "preview", SPP, RES,
-                                    facets=True)
-                write_images(r["image"], HERE / f"{scene}-adaptive-facets.exr")
-    return {"scene": scene, "resolution": resolution, "image": list(RES), "spp": SPP,
-            "reference_spp": REF_SPP, "reference_seconds": path_secs,
-            "finest_edge": finest_edge, "finest_faces": ref_faces, "runs": rows,
+                fimg = image(mp, f"{label}{s}", facets=True)[0]
+                write_images(fimg, HERE / f"{scene}-adaptive-facets.exr")
+    img, faces, secs = image(MeshParams(), "default")
+    default = {"mesh": "default", "params": asdict(MeshParams()), "faces": faces,
+               "seconds": secs, **errors(img)}
+    return {"scene": scene, "resolution": Params().resolution, "image": list(RES), "spp": SPP,
+            "seed": SEED,
+            "reference_spp": [REF_SPP, REF_SPP],
+            "reference_noise": [float(np.mean(r["variance"] / (r["image"] ** 2 + 0.01)))
+                                for r in refs],
+            "finest_edge": FINEST, "finest_faces": finest_faces,
+            "finest_vs_path": relmse(finest, path), "runs": rows, "default": default,
             "elements": len(result.elements)}
 
 
 def facet_ratio(runs, key: str, adaptive: str) -> list[dict]:
-    """For each uniform mesh: the adaptive facet count reaching its error ``key``
-    (log-log interpolation between the two adaptive runs around it)."""
+    """For each uniform mesh: the facets the ``adaptive`` ladder needs to reach its error ``key``.
+
+    Walks the ladder by increasing facets to the first run at or below the uniform mesh's error
+    and interpolates (log-log) with the run before it; None when no run of the ladder gets there
+    (or when the coarsest run already does: then only an upper bound is known, ``bound``).
+    """
     ad = sorted((r for r in runs if r["mesh"] == adaptive), key=lambda r: r["faces"])
     errs = np.array([r[key] for r in ad])
     faces = np.array([r["faces"] for r in ad], float)
     out = []
     for u in (r for r in runs if r["mesh"] == "uniform"):
         ok = np.nonzero(errs <= u[key])[0]
-        f = None
+        f, bound = None, False
         if len(ok):
             j = ok[0]
             if j == 0:
-                f = faces[0]
+                f, bound = float(faces[0]), True
             else:
                 x0, x1 = np.log(errs[j - 1]), np.log(errs[j])
                 y0, y1 = np.log(faces[j - 1]), np.log(faces[j])
                 f = float(np.exp(y0 + (np.log(u[key]) - x0) * (y1 - y0) / (x1 - x0)))
-        out.append({"uniform_faces": u["faces"], "uniform_error": u[key],
-                    "adaptive_faces": f, "ratio": None if f is None else f / u["faces"]})
+        out.append({"uniform_faces": u["faces"], "uniform_edge": u["max_edge"],
+                    "uniform_error": u[key], "adaptive_faces": f, "upper_bound": bound,
+                    "ratio": None if f is None else f / u["faces"]})
     return out
 
 
 def main():
-    ladders = {"interpolation": [0.5, 1, 2, 4, 8], "seed": [0.25, 0.5, 1]}
-    studies = [run("cornell-box", 64, [8, 4, 2, 1, 0.5], ladders, 0.25),
-               run("room", 64, [8, 4, 2, 1, 0.5], ladders, 0.25)]
+    studies = [run("cornell-box"), run("room")]
     for st in studies:
         st["equal_error"] = {f"{a}/{k}": facet_ratio(st["runs"], k, a)
-                             for a in ("adaptive-interpolation", "adaptive-seed")
-                             for k in ("relmse", "relmse_vs_finest")}
+                             for a in LADDERS for k in KEYS}
     (HERE / "results.json").write_text(json.dumps(studies, indent=1))
 
 

@@ -1,4 +1,5 @@
-"""Plot ``results.json`` (from compute.py): facets versus display error, one panel per scene."""
+"""Plot ``results.json`` (from compute.py): facets versus image error, one column per scene, and
+write ``ratios.md``, the equal-error facet ratios as a table."""
 
 import json
 from pathlib import Path
@@ -9,36 +10,79 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 HERE = Path(__file__).parent
+STYLES = {"uniform": ("o-", "uniform (longest edge 8 ... 0.5 voxels)"),
+          "adaptive": ("s-", "adaptive, default (interpolation, sigma 0)"),
+          "adaptive-sigma4": ("D:", "adaptive, sigma 4 (previous default)"),
+          "adaptive-density6": ("x", "adaptive, sigma 0, 28 control points"),
+          "adaptive-seed": ("^--", "adaptive, seed's criterion, sigma 4")}
+METRICS = {"relmse_vs_finest": "vs the finest uniform display (the mesh's own error)",
+           "relmse_vs_path": "vs the path tracer"}
 
 
-def main():
-    studies = json.loads((HERE / "results.json").read_text())
-    fig, axes = plt.subplots(2, len(studies), figsize=(5.5 * len(studies), 8))
-    styles = {"uniform": "o-", "adaptive-interpolation": "s-", "adaptive-seed": "^--"}
+def _pct(q) -> str:
+    if q["ratio"] is None:
+        return "n/a"
+    return ("<=" if q["upper_bound"] else "") + f"{100 * q['ratio']:.0f}%"
+
+
+def plot(studies) -> None:
+    fig, axes = plt.subplots(2, len(studies), figsize=(6 * len(studies), 8.5), squeeze=False)
     for col, st in enumerate(studies):
-        for row, key in enumerate(("relmse_vs_finest", "relmse")):
+        for row, key in enumerate(METRICS):
             ax = axes[row, col]
-            for mesh, style in styles.items():
+            for mesh, (style, label) in STYLES.items():
                 rs = sorted((r for r in st["runs"] if r["mesh"] == mesh),
                             key=lambda r: r["faces"])
-                ax.loglog([r["faces"] for r in rs], [r[key] for r in rs], style, label=mesh)
-            for q in st["equal_error"][f"adaptive-interpolation/{key}"]:
-                if q["ratio"] is not None:
-                    ax.annotate(f"{100 * q['ratio']:.0f}%", (q["uniform_faces"],
-                                                             q["uniform_error"]),
-                                textcoords="offset points", xytext=(4, 4), fontsize=8)
-            what = ("vs the finest uniform display" if key == "relmse_vs_finest"
-                    else f"vs path tracer ({st['reference_spp']} spp)")
-            ax.set_title(f"{st['scene']} ({st['elements']} elements): relMSE {what}",
+                if rs:
+                    ax.loglog([r["faces"] for r in rs], [r[key] for r in rs], style,
+                              label=label, ms=5)
+            d = st["default"]
+            ax.loglog([d["faces"]], [d[key]], "*", ms=12, color="k",
+                      label="default mesh (min size 1 voxel)")
+            for q in st["equal_error"][f"adaptive/{key}"]:
+                ax.annotate(_pct(q), (q["uniform_faces"], q["uniform_error"]),
+                            textcoords="offset points", xytext=(4, 5), fontsize=8)
+            if key == "relmse_vs_path":
+                ax.axhline(st["finest_vs_path"], color="grey", lw=0.8, ls="--")
+            ax.set_title(f"{st['scene']} ({st['elements']} elements): relMSE {METRICS[key]}",
                          fontsize=9)
             ax.set_xlabel("facets")
             ax.set_ylabel("relMSE")
             ax.grid(True, which="both", alpha=0.3)
-            ax.legend(fontsize=8)
-    fig.suptitle("Adaptive vs uniform subdivision; labels: facets the adaptive (interpolation "
-                 "criterion) mesh needs for the uniform mesh's error", fontsize=9)
+            ax.legend(fontsize=7)
+    fig.suptitle("Adaptive vs uniform subdivision of one solution; labels: facets the default "
+                 "adaptive mesh needs for each uniform mesh's error (dashed: the finest display)",
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(HERE / "facets_vs_error.png", dpi=100)
+
+
+def table(studies) -> str:
+    lines = ["| scene | metric | ladder | " + " | ".join(
+        f"uniform {q['uniform_edge']} ({q['uniform_faces']})"
+        for q in studies[0]["equal_error"]["adaptive/relmse_vs_finest"]) + " |"]
+    lines.append("|" + "---|" * (3 + len(studies[0]["equal_error"]
+                                        ["adaptive/relmse_vs_finest"])))
+    for st in studies:
+        for key in ("relmse_vs_finest", "relmse_vs_path", "relmse_vs_path_a",
+                    "relmse_vs_path_b"):
+            for mesh in STYLES:
+                if mesh == "uniform":
+                    continue
+                qs = st["equal_error"][f"{mesh}/{key}"]
+                lines.append(f"| {st['scene']} | {key} | {mesh} | "
+                             + " | ".join(_pct(q) for q in qs) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    studies = json.loads((HERE / "results.json").read_text())
+    plot(studies)
+    head = ("Facets the adaptive ladders need to reach each uniform mesh's error, as a share of "
+            "the uniform mesh's facets (columns: uniform longest edge in voxels (facets); "
+            "n/a: no run of the ladder reaches it; <=: already its coarsest run does). "
+            "Generated by plot.py from results.json.\n\n")
+    (HERE / "ratios.md").write_text(head + table(studies))
 
 
 if __name__ == "__main__":
