@@ -173,25 +173,44 @@ class ElementIndex:
         return out
 
     def _ball_sums(self, P, Nq, S, D, L, R, restricted, min_cos):
-        """Kernel-weighted sums over all elements in the ball of radius R (exact: K grows)."""
-        n = len(self)
+        """Kernel-weighted sums over all qualifying elements in the ball of radius R.
+
+        Restricted mode queries the tree of the points' own (shape, side) group: only those
+        elements qualify, and near corners the global tree's nearest neighbours are mostly
+        elements of the other shapes.
+        """
         num = np.zeros((len(P), L.shape[1]))
         den = np.zeros(len(P))
-        rows = np.arange(len(P))
+        if not restricted:
+            self._tree_sums(self.tree, None, P, Nq, L, R, None, np.arange(len(P)), num, den)
+            return num, den
+        for s, sd in np.unique(np.stack([S, D], 1), axis=0):
+            rows = np.flatnonzero((S == s) & (D == sd))
+            idx, tree = self._group(int(s), int(sd))
+            if tree is not None:
+                self._tree_sums(tree, idx, P, Nq, L, R, min_cos, rows, num, den)
+        return num, den
+
+    def _tree_sums(self, tree, idx, P, Nq, L, R, min_cos, rows, num, den):
+        """Add the sums of ``rows`` over the elements of ``tree`` (global indices ``idx``, or
+        all elements when None) into ``num`` and ``den`` (exact: K grows until the ball is
+        exhausted); ``min_cos`` None: no normal test."""
+        n = tree.n
         K = 16
         while len(rows):
             Kq = min(K, n)
-            d, i = self.tree.query(P[rows], k=Kq, distance_upper_bound=R, workers=-1)
+            d, i = tree.query(P[rows], k=Kq, distance_upper_bound=R,
+                              workers=-1 if len(rows) > 20_000 else 1)
             d = d.reshape(len(rows), Kq)
             i = i.reshape(len(rows), Kq)
             valid = i < n
             ii = np.where(valid, i, 0)
+            if idx is not None:
+                ii = idx[ii]
             w = self.area[ii] * np.square(1.0 - np.square(np.where(valid, d, R) / R))
-            if restricted:
-                ok = valid & (self.shape[ii] == S[rows, None]) & (self.side[ii] == D[rows, None])
-                ok &= np.einsum("kjc,kc->kj", self.n[ii], Nq[rows]) > min_cos
-            else:
-                ok = valid
+            ok = valid
+            if min_cos is not None:
+                ok = ok & (np.einsum("kjc,kc->kj", self.n[ii], Nq[rows]) > min_cos)
             w = np.where(ok, w, 0.0)
             # rows whose K-th neighbour is still inside the ball may have more: redo them with 2K
             more = valid[:, -1] & (Kq < n)
@@ -201,7 +220,6 @@ class ElementIndex:
             num[r] = np.einsum("kj,kjc->kc", w[done], L[ii[done]])
             rows = rows[more]
             K *= 2
-        return num, den
 
     def _group(self, shape: int, side: int):
         key = (shape, side)
