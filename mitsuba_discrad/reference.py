@@ -51,9 +51,14 @@ def shape_radiance(mi_scene, samples_per_shape: int = 1 << 18, *, seed: int = 0,
             sampler.seed(seed * 7919 + index * 104729 + n_done, n)
             ps = shape.sample_position(0.0, sampler.next_2d())
             # look at x from a hair in front of it: the path integrator then returns the
-            # outgoing radiance L_o(x, n), emission included, with next-event estimation
+            # outgoing radiance L_o(x, n), emission included, with next-event estimation.
+            # The view is tilted by 1e-3 rad off the normal: Mitsuba's coherent first-hit
+            # tracing (what its path integrator uses) misses most rays that run exactly along
+            # a coordinate axis (the room's lamp, a horizontal disc, came out at 5.7 instead
+            # of 150: 97% of the vertical rays went through it)
             eps = 1e-5 * (1.0 + dr.max(dr.abs(ps.p)))
-            ray = mi.Ray3f(ps.p + ps.n * eps, -ps.n)
+            d = -dr.normalize(ps.n + 1e-3 * mi.Frame3f(ps.n).s)
+            ray = mi.Ray3f(ps.p - d * eps, mi.Vector3f(d))
             ray.maxt = 4 * eps
             hit = mi_scene.ray_intersect(ray)
             ok = hit.is_valid() & dr.eq(hit.shape, mi.ShapePtr(shape)) if hasattr(dr, "eq") \

@@ -152,3 +152,15 @@ def test_closed_two_sided_shell_does_not_leak(resolution, method):
     # lines: exactly nothing; sphere (rays from jittered centroids): below 1e-4 of the inside
     # (before the fix: 0.5 of it at the worst element)
     assert r.L[outside].max() <= (0.0 if method == "lines" else 1e-4 * r.L[inside].mean())
+
+
+def test_shape_radiance_keeps_an_emitters_own_radiance():
+    """The room's lamp (a horizontal disc emitting 150, 125, 95 downwards) seen from just in
+    front: its emission plus a little reflected light.  Looking exactly along its normal,
+    Mitsuba's coherent first hit missed 97% of the rays and the lamp came out at 5.7."""
+    from mitsuba_discrad.reference import shape_radiance
+
+    ref = shape_radiance(load_scene("room").mi_scene, 1 << 14)
+    L = ref["lamp"]["mean"]
+    assert np.all(L >= np.array([150.0, 125.0, 95.0]) - 3 * ref["lamp"]["stderr"])
+    assert np.all(L < np.array([150.0, 125.0, 95.0]) * 1.15)
