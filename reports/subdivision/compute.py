@@ -13,7 +13,8 @@ Errors (relMSE, eps 0.01):
   of this solution: the error the mesh alone adds;
 * ``relmse_vs_path``: against Mitsuba's path tracer, the mean of two independent references
   (``relmse_vs_path_a`` / ``_b`` against each alone, to see how much the reference's own noise
-  moves the conclusions).
+  moves the conclusions); ``equal_error_tested``: the equal-error facets against the path tracer
+  with a significance test on the references' noise (:func:`tested_ratio`).
 
 Writes ``results.json`` and the stills beside this file.
 Run: ``.venv/bin/python reports/subdivision/compute.py`` (about 6 minutes on 2 cores; the path
@@ -82,9 +83,14 @@ def run(scene: str) -> dict:
                 "relmse_vs_path_a": relmse(img, refs[0]["image"]),
                 "relmse_vs_path_b": relmse(img, refs[1]["image"])}
 
+    # variance of the mean reference, per pixel and channel
+    path_var = 0.25 * (refs[0]["variance"] + refs[1]["variance"])
+    images = {}  # run index -> image, for the tested equal-error ratios
+
     rows = []
     for e in UNIFORM:
         img, faces, secs = image(MeshParams(mesh="uniform", max_edge=e), f"u{e}")
+        images[len(rows)] = img
         rows.append({"mesh": "uniform", "max_edge": e, "faces": faces, "seconds": secs,
                      **errors(img)})
         print(scene, rows[-1], file=sys.stderr)
@@ -92,6 +98,7 @@ def run(scene: str) -> dict:
         for s in ladder:
             mp = MeshParams(mesh="adaptive", sensitivity=s, min_size=FINEST, **fields)
             img, faces, secs = image(mp, f"{label}{s}")
+            images[len(rows)] = img
             rows.append({"mesh": label, "sensitivity": s, "params": asdict(mp), "faces": faces,
                          "seconds": secs, **errors(img)})
             print(scene, {k: v for k, v in rows[-1].items() if k != "params"}, file=sys.stderr)
@@ -102,14 +109,58 @@ def run(scene: str) -> dict:
     img, faces, secs = image(MeshParams(), "default")
     default = {"mesh": "default", "params": asdict(MeshParams()), "faces": faces,
                "seconds": secs, **errors(img)}
+    tested = {label: tested_ratio(rows, images, path, path_var, label) for label in LADDERS}
     return {"scene": scene, "resolution": Params().resolution, "image": list(RES), "spp": SPP,
-            "seed": SEED,
+            "seed": SEED, "equal_error_tested": tested,
             "reference_spp": [REF_SPP, REF_SPP],
             "reference_noise": [float(np.mean(r["variance"] / (r["image"] ** 2 + 0.01)))
                                 for r in refs],
             "finest_edge": FINEST, "finest_faces": finest_faces,
             "finest_vs_path": relmse(finest, path), "runs": rows, "default": default,
             "elements": len(result.elements)}
+
+
+def tested_ratio(rows, images, path, path_var, adaptive: str, z: float = 2.0) -> list[dict]:
+    """Equal error against the path tracer, with the references' noise taken into account.
+
+    An adaptive run *reaches* a uniform mesh's error when the difference of their relMSE
+    against the mean reference, ``D = mean((a - r)^2 / w) - mean((u - r)^2 / w)``, is at most
+    ``z`` standard errors.  The reference noise ``n`` enters ``D`` as
+    ``-2 mean((a - u) n / w)``, whose standard error is
+    ``2 sqrt(sum((a - u)^2 var / w^2)) / N`` (``var`` the variance of the mean reference,
+    ``w = r^2 + 0.01``, ``N`` the number of values).  The facets needed: where
+    ``g = D - z se`` crosses zero between the last run that does not reach it and the first
+    that does (linear in log facets; the first run's facets, flagged ``upper_bound``, when
+    already the coarsest run reaches it; None when none does).
+    """
+    r = np.asarray(path, np.float64)[..., :3]
+    var = np.asarray(path_var, np.float64)[..., :3]
+    w = r * r + 0.01
+    ad = sorted((i for i, x in enumerate(rows) if x["mesh"] == adaptive),
+                key=lambda i: rows[i]["faces"])
+    out = []
+    for ui in (i for i, x in enumerate(rows) if x["mesh"] == "uniform"):
+        u = np.asarray(images[ui], np.float64)[..., :3]
+        hit, g_prev, f_prev = None, None, None
+        for ai in ad:
+            a = np.asarray(images[ai], np.float64)[..., :3]
+            D = rows[ai]["relmse_vs_path"] - rows[ui]["relmse_vs_path"]
+            se = 2.0 * np.sqrt(np.sum((a - u) ** 2 * var / w**2)) / a.size
+            g, f = D - z * se, float(rows[ai]["faces"])
+            if g <= 0:
+                bound = g_prev is None
+                if not bound:  # log-linear crossing of g between the two runs
+                    f = float(np.exp(np.log(f_prev) + (np.log(f) - np.log(f_prev))
+                                     * g_prev / (g_prev - g)))
+                hit = {"adaptive_faces": f, "upper_bound": bound, "difference": float(D),
+                       "stderr": float(se)}
+                break
+            g_prev, f_prev = g, f
+        out.append({"uniform_faces": rows[ui]["faces"], "uniform_edge": rows[ui]["max_edge"],
+                    "uniform_error": rows[ui]["relmse_vs_path"],
+                    **(hit or {"adaptive_faces": None}),
+                    "ratio": None if hit is None else hit["adaptive_faces"] / rows[ui]["faces"]})
+    return out
 
 
 def facet_ratio(runs, key: str, adaptive: str) -> list[dict]:
