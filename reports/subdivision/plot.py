@@ -52,10 +52,10 @@ def plot(studies) -> None:
             ax.set_ylabel("relMSE")
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=7)
-    fig.suptitle("Adaptive vs uniform subdivision of one solution; labels: facets the default "
-                 "adaptive mesh needs for each uniform mesh's error (against the path tracer: "
-                 "within 2 standard errors of the references' noise); dashed: the finest display",
-                 fontsize=9)
+    fig.suptitle("Adaptive vs uniform subdivision of one solution. Labels: facets the default "
+                 "adaptive mesh needs for each uniform mesh's error\n(against the path tracer: "
+                 "within 2 standard errors of the references' noise); dashed line: the finest "
+                 "display", fontsize=9)
     fig.tight_layout()
     fig.savefig(HERE / "facets_vs_error.png", dpi=100)
 
