@@ -30,7 +30,8 @@ DEFAULT_DIRECT_SAMPLES = 64
 
 def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEFAULT_DIRECT_SAMPLES,
                       *, seed: int = 0, batch: int = 1 << 22,
-                      offset: float = 1e-4, box: tuple[np.ndarray, np.ndarray] | None = None
+                      offset: float = 1e-4, box: tuple[np.ndarray, np.ndarray] | None = None,
+                      own: tuple[np.ndarray, np.ndarray, float] | None = None
                       ) -> np.ndarray:
     """``(1/pi) integral Le cos V d omega`` at points ``p`` (k, 3) with normals ``n`` (k, 3).
 
@@ -44,6 +45,13 @@ def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEF
         Extent of each point's element: shadow rays then start at points spread over the
         element (uniform in the box, projected on the element's plane), so that the estimate
         is the element's mean, not its centroid's value.
+    own : ((k,) int, (k,) int, float), optional
+        Each point's own shape (index into ``mi_scene.shapes()``), its side (0 front, 1 back)
+        and a distance ``r``.  A sample point spread over a curved surface's element can fall
+        *behind* the surface (the box's points are projected on the element's mean plane); a
+        ray from it that meets its own shape, on the point's side, from behind, within ``r``,
+        shows that, and the point is left out of the mean (the inside of the room's lampshade
+        read 20% dark).  An element with no point left keeps the mean over all.
 
     Returns
     -------
@@ -82,24 +90,44 @@ def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEF
         it.p = mi.Point3f(*(pp[:, c].astype(np.float32) for c in range(3)))
         it.n = mi.Normal3f(*(n[idx, c].astype(np.float32) for c in range(3)))
         frame = mi.Frame3f(it.n)
-        # strategy 1: emitter sampling (shadow ray inside), MIS against cosine sampling
-        ds, spec = mi_scene.sample_emitter_direction(it, strata(), True)
+        # strategy 1: emitter sampling with our own shadow ray, MIS against cosine sampling
+        ds, spec = mi_scene.sample_emitter_direction(it, strata(), False)
+        shadow = it.spawn_ray_to(ds.p)
+        si1 = mi_scene.ray_intersect(shadow, ray_flags=mi.RayFlags.Minimal, coherent=False)
         cos_e = dr.maximum(dr.dot(it.n, ds.d), 0.0)
         pdf_c = cos_e / dr.pi
         w_e = dr.select(ds.delta, 1.0, dr.square(ds.pdf) / (dr.square(ds.pdf) + dr.square(pdf_c)))
-        val = dr.select(ds.pdf > 0, spec * cos_e * w_e, 0.0)
+        val = dr.select((ds.pdf > 0) & ~si1.is_valid(), spec * cos_e * w_e, 0.0)
         # strategy 2: cosine-distributed directions that happen to meet an emitter
         wo = frame.to_world(mi.warp.square_to_cosine_hemisphere(strata()))
-        si = mi_scene.ray_intersect(it.spawn_ray(wo))
+        ray2 = it.spawn_ray(wo)
+        si = mi_scene.ray_intersect(ray2)
         Le = si.emitter(mi_scene).eval(si)
         pdf_e = mi_scene.pdf_emitter_direction(it, mi.DirectionSample3f(mi_scene, si, it))
         pdf_c2 = dr.maximum(dr.dot(it.n, wo), 0.0) / dr.pi
         w_c = dr.square(pdf_c2) / (dr.square(pdf_c2) + dr.square(pdf_e))
         val += dr.select(pdf_c2 > 0, Le * dr.pi * w_c, 0.0)
+        if own is not None:
+            # a ray that meets the sample's own shape, on the sample's side, from behind,
+            # within own[2]: the sample point lies behind its surface (see ``own``)
+            own_ptr = dr.gather(mi.ShapePtr, mi_scene.shapes_dr(),
+                                mi.UInt32(np.asarray(own[0])[idx].astype(np.uint32)))
+            sign = mi.Float(np.where(np.asarray(own[1])[idx] == 1, -1.0, 1.0).astype(np.float32))
+            bad = mi.Bool(False)
+            for hit, d in ((si1, shadow.d), (si, ray2.d)):
+                bad |= (hit.is_valid() & (hit.t < own[2]) & (sign * dr.dot(hit.n, d) > 0)
+                        & (hit.shape == own_ptr))
+            dr.eval(val, bad)
         arr = np.stack([np.array(val[c]) for c in range(3)], 1).astype(np.float64)
         arr[~np.isfinite(arr)] = 0.0
-        for c in range(3):
-            out[start:stop, c] += arr[:, c].reshape(q, m).mean(1)
+        arr = arr.reshape(q, m, 3)
+        if own is None:
+            out[start:stop] += arr.mean(1)
+            continue
+        good = ~np.array(bad).reshape(q, m)
+        cnt = good.sum(1)
+        mean_good = np.einsum("qm,qmc->qc", good, arr) / np.maximum(cnt, 1)[:, None]
+        out[start:stop] += np.where(cnt[:, None] > 0, mean_good, arr.mean(1))
     return out / np.pi
 
 
@@ -107,8 +135,13 @@ def direct_incident(mi_scene, els: Elements, samples: int = DEFAULT_DIRECT_SAMPL
                     seed: int = 0) -> np.ndarray:
     """Direct irradiance / pi of every element (its mean over the element), (n, 3) float64."""
     offset = 1e-3 * els.grid.h
+    index = {s.id(): i for i, s in enumerate(mi_scene.shapes())}
+    own = None
+    if all(sid in index for sid in els.shape_ids):
+        shape_of = np.array([index[sid] for sid in els.shape_ids])[els.shape]
+        own = (shape_of, els.side, 2.0 * els.grid.h)
     return direct_irradiance(mi_scene, els.p, els.n, samples, seed=seed, offset=offset,
-                             box=(els.box_min, els.box_max))
+                             box=(els.box_min, els.box_max), own=own)
 
 
 def direct_radiance(mi_scene, els: Elements, samples: int = DEFAULT_DIRECT_SAMPLES, *,

@@ -164,3 +164,23 @@ def test_shape_radiance_keeps_an_emitters_own_radiance():
     L = ref["lamp"]["mean"]
     assert np.all(L >= np.array([150.0, 125.0, 95.0]) - 3 * ref["lamp"]["stderr"])
     assert np.all(L < np.array([150.0, 125.0, 95.0]) * 1.15)
+
+
+@pytest.mark.parametrize("resolution", [8, 16])
+def test_direct_light_inside_a_curved_shell(resolution):
+    """A lamp of radius a and radiance Le at the centre of a two-sided sphere shell of radius R:
+    the inside receives E = pi Le (a / R)^2 everywhere, so D = rho Le (a / R)^2 (0.2 here).
+    Direct-light samples spread over a curved element can fall behind the shell, where the
+    shell itself hides the lamp (here 21% dark at 8 voxels and 3% at 16 before they were left
+    out; the room's lampshade read 20% dark inside): within 1%."""
+    a, R, Le, rho = 0.1, 0.5, 10.0, 0.5
+    d = {"type": "scene",
+         "shell": {"type": "sphere", "radius": R,
+                   "bsdf": {"type": "twosided", "material": {"type": "diffuse"}}},
+         "lamp": {"type": "sphere", "radius": a,
+                  "emitter": {"type": "area", "radiance": {"type": "rgb", "value": Le}}}}
+    r = solve_scene(load_scene(d), Params(resolution=resolution, sphere_radius=3))
+    els = r.elements
+    inside = (els.shape == els.shape_ids.index("shell")) & (els.side == 1)
+    D = np.average(r.D[inside], axis=0, weights=els.area[inside])
+    np.testing.assert_allclose(D, rho * Le * (a / R) ** 2, rtol=0.01)
