@@ -108,15 +108,17 @@ def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEF
         w_c = dr.square(pdf_c2) / (dr.square(pdf_c2) + dr.square(pdf_e))
         val += dr.select(pdf_c2 > 0, Le * dr.pi * w_c, 0.0)
         if own is not None:
-            # a ray that meets the sample's own shape, on the sample's side, from behind,
-            # within own[2]: the sample point lies behind its surface (see ``own``)
+            # a ray into the sample's hemisphere that meets the sample's own shape, on the
+            # sample's side, from behind, within own[2]: the sample point lies behind its
+            # surface (see ``own``; a ray below the horizon proves nothing: it contributes 0
+            # anyway, and Mitsuba starts it behind the sample's plane)
             own_ptr = dr.gather(mi.ShapePtr, mi_scene.shapes_dr(),
                                 mi.UInt32(np.asarray(own[0])[idx].astype(np.uint32)))
             sign = mi.Float(np.where(np.asarray(own[1])[idx] == 1, -1.0, 1.0).astype(np.float32))
             bad = mi.Bool(False)
             for hit, d in ((si1, shadow.d), (si, ray2.d)):
-                bad |= (hit.is_valid() & (hit.t < own[2]) & (sign * dr.dot(hit.n, d) > 0)
-                        & (hit.shape == own_ptr))
+                bad |= (hit.is_valid() & (hit.t < own[2]) & (dr.dot(it.n, d) > 0)
+                        & (sign * dr.dot(hit.n, d) > 0) & (hit.shape == own_ptr))
             dr.eval(val, bad)
         arr = np.stack([np.array(val[c]) for c in range(3)], 1).astype(np.float64)
         arr[~np.isfinite(arr)] = 0.0
