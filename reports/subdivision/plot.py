@@ -15,7 +15,7 @@ STYLES = {"uniform": ("o-", "uniform (longest edge 8 ... 0.5 voxels)"),
           "adaptive-sigma4": ("D:", "adaptive, sigma 4 (previous default)"),
           "adaptive-density6": ("x", "adaptive, sigma 0, 28 control points"),
           "adaptive-seed": ("^--", "adaptive, seed's criterion, sigma 4")}
-METRICS = {"relmse_vs_finest": "vs the finest uniform display (the mesh's own error)",
+METRICS = {"relmse_vs_finest": "vs the finest display (the mesh alone)",
            "relmse_vs_path": "vs the path tracer"}
 
 
