@@ -134,14 +134,24 @@ def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEF
 
 
 def direct_incident(mi_scene, els: Elements, samples: int = DEFAULT_DIRECT_SAMPLES, *,
-                    seed: int = 0) -> np.ndarray:
-    """Direct irradiance / pi of every element (its mean over the element), (n, 3) float64."""
+                    seed: int = 0, shapes=None) -> np.ndarray:
+    """Direct irradiance / pi of every element (its mean over the element), (n, 3) float64.
+
+    ``shapes``: the Mitsuba shape of each entry of ``els.shape_ids`` (the scene model's
+    shapes), so that samples behind their own surface are left out (see
+    :func:`direct_irradiance`); without it shapes are matched by id, where ids match.
+    """
     offset = 1e-3 * els.grid.h
-    index = {s.id(): i for i, s in enumerate(mi_scene.shapes())}
+    mi_shapes = list(mi_scene.shapes())
+    if shapes is not None:
+        where = {id(s): i for i, s in enumerate(mi_shapes)}
+        index = [where.get(id(s)) for s in shapes]
+    else:
+        by_id = {s.id(): i for i, s in enumerate(mi_shapes)}
+        index = [by_id.get(sid) for sid in els.shape_ids]
     own = None
-    if all(sid in index for sid in els.shape_ids):
-        shape_of = np.array([index[sid] for sid in els.shape_ids])[els.shape]
-        own = (shape_of, els.side, 2.0 * els.grid.h)
+    if len(index) == len(els.shape_ids) and all(i is not None for i in index):
+        own = (np.array(index)[els.shape], els.side, 2.0 * els.grid.h)
     return direct_irradiance(mi_scene, els.p, els.n, samples, seed=seed, offset=offset,
                              box=(els.box_min, els.box_max), own=own)
 

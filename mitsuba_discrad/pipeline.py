@@ -195,7 +195,8 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
         if progress:
             progress.stage("direct light", 1)
         t = time.perf_counter()
-        H = direct_incident(model.mi_scene, els, params.direct_samples, seed=params.seed)
+        H = direct_incident(model.mi_scene, els, params.direct_samples, seed=params.seed,
+                            shapes=[s._mi_shape for s in model.shapes])
         D = els.rho * H
         seconds["direct"] = time.perf_counter() - t
         if progress:
