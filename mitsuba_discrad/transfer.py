@@ -14,7 +14,8 @@ voxel apart, so a ball of one voxel holds only a few of them and the reconstruct
 at the voxel scale (flat spots around each centroid, steep steps between); two voxels smooth the
 ripple out without moving shadow edges by more than the voxel scale.  Measured against Mitsuba's
 path tracer (160x160, 64 spp, resolution 64, display mesh of 0.5 voxel edges): relMSE on the
-Cornell box 3.6e-4 at R = 1, 3.1e-4 at R = 2, 3.3e-4 at R = 3; on ``room`` 0.040, 0.025, 0.022.
+Cornell box 3.6e-4 at R = 1, 3.1e-4 at R = 2, 3.3e-4 at R = 3; on ``room`` 0.040, 0.025, 0.022
+(measured before the lampshade leak and the direct-light fixes of the solve).
 
 Two element selections (``mode``):
 
@@ -192,7 +193,7 @@ class ElementIndex:
         return num, den
 
     def _tree_sums(self, tree, idx, P, Nq, L, R, min_cos, rows, num, den):
-        """Add the sums of ``rows`` over the elements of ``tree`` (global indices ``idx``, or
+        """Write the sums of ``rows`` over the elements of ``tree`` (global indices ``idx``, or
         all elements when None) into ``num`` and ``den`` (exact: K grows until the ball is
         exhausted); ``min_cos`` None: no normal test."""
         n = tree.n
