@@ -70,3 +70,32 @@ def test_point_light_needs_shooting():
                         "lamp": {"type": "point", "position": [0, 0, 1]}})
     with pytest.raises(DiscradError, match="--direct shoot"):
         solve_scene(scene, Params(resolution=8, sphere_radius=2, direct="discrete"))
+
+
+def test_direct_light_error_is_smooth_across_elements():
+    """A spherical lamp (radius a, centre at height h) over a diffuse plane: every point of the
+    plane sees the whole sphere, H = Le a^2 h / d^3 exactly.  All elements share one set of
+    sample points, so the estimate's error is a smooth function of the receiver: neighbouring
+    elements' relative errors differ by < 0.3% (independent samples per element: 2.0%), and
+    their rms is < 1.2% (independent: 1.5%) at 16 samples per element."""
+    from mitsuba_discrad.direct import direct_incident
+    from mitsuba_discrad.voxelize import voxelize
+
+    a, h, Le = 0.1, 0.5, 5.0
+    scene = load_scene({"type": "scene", "floor": _plane(),
+                        "lamp": {"type": "sphere", "center": [0, 0, h], "radius": a,
+                                 "emitter": {"type": "area",
+                                             "radiance": {"type": "rgb", "value": Le}}}})
+    els = voxelize(scene, 32)
+    m = (els.shape == els.shape_ids.index("floor")) & (els.side == 0)
+    H = direct_incident(scene.mi_scene, els, 16, shapes=[s._mi_shape for s in scene.shapes])
+    p = els.p[m]
+    exact = Le * a**2 * h / np.sqrt(p[:, 0] ** 2 + p[:, 1] ** 2 + (h - p[:, 2]) ** 2) ** 3
+    e = H[m, 0] / exact - 1
+    ij = els.ijk[m][:, :2]
+    at = {tuple(k): i for i, k in enumerate(ij.tolist())}
+    pairs = np.array([(i, at[(x + 1, y)]) for i, (x, y) in enumerate(ij.tolist())
+                      if (x + 1, y) in at])
+    assert len(pairs) > 900
+    assert np.sqrt(np.mean(e**2)) < 0.012
+    assert np.sqrt(np.mean((e[pairs[:, 0]] - e[pairs[:, 1]]) ** 2)) < 0.003
