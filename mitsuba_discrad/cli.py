@@ -185,6 +185,10 @@ def solve_options(f):
                      "gathered along the discrete directions like everything else."),
         click.option("--direct-samples", type=int, default=Params.direct_samples,
                      show_default=True, help="Emitter samples per element (--direct shoot)."),
+        click.option("--footprint", type=float, default=Params.footprint, show_default=True,
+                     help="Receiver footprint (voxel sizes): each element's gathered indirect "
+                     "light is averaged over a disc of its own surface (less voxel-sized "
+                     "noise, indirect light blurred over the disc); 0: off."),
         click.option("--tol", type=float, default=Params.tol, show_default=True,
                      help="Stop when the max relative change between sweeps is below it."),
         click.option("--max-iterations", type=int, default=Params.max_iterations,
@@ -257,12 +261,13 @@ def build_meshes(result, mesh_params, prog):
 
 
 def make_params(method, solver, resolution, voxel_size, sphere_radius, nodes, direct,
-                direct_samples, tol, max_iterations, max_memory):
+                direct_samples, footprint, tol, max_iterations, max_memory):
     from .pipeline import Params
 
     return Params(method=method, solver=solver, resolution=resolution, voxel_size=voxel_size,
                   sphere_radius=sphere_radius, nodes=nodes, direct=direct,
-                  direct_samples=direct_samples, tol=tol, max_iterations=max_iterations,
+                  direct_samples=direct_samples, footprint=footprint, tol=tol,
+                  max_iterations=max_iterations,
                   max_memory=int(max_memory * 2**30))
 
 

@@ -39,6 +39,7 @@ class Params:
     direct: str = "shoot"
     direct_samples: int = DEFAULT_DIRECT_SAMPLES
     line_spacing: float = 1.0
+    footprint: float = 0.0
     max_memory: int = DEFAULT_MAX_MEMORY
     seed: int = 0
 
@@ -57,6 +58,9 @@ class Params:
             bad("nodes", self.nodes, dirs.NODES)
         if self.sphere_radius < 1:
             raise DiscradError(f"--sphere-radius must be >= 1, got {self.sphere_radius}")
+        if not self.footprint >= 0:
+            raise DiscradError(f"--footprint must be >= 0 (voxel sizes; 0: off), got "
+                               f"{self.footprint}")
         if self.line_spacing <= 0:
             raise DiscradError(f"--line-spacing must be > 0, got {self.line_spacing}")
 
@@ -87,8 +91,8 @@ class Result:
         """
         T, E = self.transport, self.elements.E
         if self.H is not None:
-            return T.A @ (self.L - E) + self.H
-        return T.A @ self.L + T.env[:, None] * self.L_env[None, :]
+            return T.gather(self.L - E) + self.H
+        return T.gather(self.L) + T.env_seen[:, None] * self.L_env[None, :]
 
     def shape_means(self) -> list[dict]:
         """Area-weighted mean outgoing radiance of each shape's front side."""
@@ -183,6 +187,10 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
 
         T = sphere.build(els, omega, dOmega,
                          progress=(lambda k: progress.advance(1)) if progress else None)
+    if params.footprint > 0:
+        from .transport import footprint
+
+        T = footprint.widen(T, els, params.footprint)
     seconds["transport"] = time.perf_counter() - t
 
     D = H = None

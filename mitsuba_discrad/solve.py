@@ -5,6 +5,9 @@ maths: Mitsuba shows radiance, ``B = pi L`` for a Lambertian surface):
 
 .. math::  L_i = E_i + \rho_i \Big( \sum_j A_{ij} L_j + \mathrm{env}_i L_\mathrm{env} \Big)
 
+(with a receiver footprint ``T.F``, :mod:`.transport.footprint`, ``A`` stands for ``F A`` and
+``env`` for ``F env``; ``F A`` is never formed, each sweep applies ``A`` then ``F``)
+
 with ``A`` and ``env`` from a :class:`~mitsuba_discrad.transport.Transport` (rows summing with
 ``env`` to one) and ``E`` the emitted radiance plus the direct light of point and spot lights.
 The map is a contraction of rate ``max(rho)`` in the infinity norm, so the iteration converges
@@ -73,6 +76,7 @@ class _Kernel:
 
         self.dr, self.mi = dr, mi
         A = T.A.tocsr()
+        F = T.F
         self.n = A.shape[0]
         self.indptr = A.indptr
         rows = np.repeat(np.arange(self.n, dtype=np.uint32), np.diff(A.indptr))
@@ -82,22 +86,68 @@ class _Kernel:
         self.rho = self._color(rho)
         if D is None:
             # pure gathering: L = E + rho (A L + env L_env)
-            self.E = self._color(E + rho * (T.env[:, None] * np.asarray(L_env)[None, :]))
+            self.E = self._color(E + rho * (T.env_seen[:, None] * np.asarray(L_env)[None, :]))
             self.Eg = None
         else:
             # first-shot direct light D (environment included): L = E + D + rho A (L - E)
             self.E = self._color(E + D)
             self.Eg = self._color(E)
         dr.eval(self.rows, self.cols, self.vals, self.rho, self.E, self.Eg)
+        self.A = A
+        self.F = None if F is None else F.tocsr()
+        self._plans: dict = {}
 
     def _color(self, x: np.ndarray):
         x = np.ascontiguousarray(x, dtype=np.float32)
         return self.mi.Color3f(*(self.mi.Float(x[:, c]) for c in range(3)))
 
+    def _plan(self, lo: int, hi: int):
+        """Device arrays for ``F[lo:hi] (A L)``: the rows of ``A`` that ``F[lo:hi]`` reads."""
+        if (lo, hi) in self._plans:
+            return self._plans[(lo, hi)]
+        dr, mi = self.dr, self.mi
+        Fb = self.F[lo:hi]
+        need = np.unique(Fb.indices)  # rows of A L the block averages
+        local = np.full(self.n, -1, np.int64)
+        local[need] = np.arange(len(need))
+        ip = self.A.indptr
+        cnt = ip[need + 1] - ip[need]
+        start = np.repeat(ip[need] - np.cumsum(cnt) + cnt, cnt)
+        ent = start + np.arange(int(cnt.sum()))
+        plan = (len(need),
+                mi.UInt32(np.repeat(np.arange(len(need)), cnt).astype(np.uint32)),
+                mi.UInt32(self.A.indices[ent].astype(np.uint32)),
+                mi.Float(self.A.data[ent].astype(np.float32)),
+                mi.UInt32(np.repeat(np.arange(hi - lo), np.diff(Fb.indptr)).astype(np.uint32)),
+                mi.UInt32(local[Fb.indices].astype(np.uint32)),
+                mi.Float(Fb.data.astype(np.float32)))
+        dr.eval(*plan[1:])
+        self._plans[(lo, hi)] = plan
+        return plan
+
+    def _source(self, L, cols):
+        src = self.dr.gather(self.mi.Color3f, L, cols)
+        if self.Eg is not None:
+            src = src - self.dr.gather(self.mi.Color3f, self.Eg, cols)
+        return src
+
     def gather(self, L, lo: int = 0, hi: int | None = None):
-        """``E + rho (A L)`` for rows ``lo:hi`` (all rows by default)."""
+        """``E + rho (A L)`` for rows ``lo:hi`` (all rows by default); ``E + rho (F A L)``
+        with a receiver footprint ``F``."""
         dr, mi = self.dr, self.mi
         hi = self.n if hi is None else hi
+        if self.F is not None:
+            m, rows, cols, vals, frows, fcols, fvals = self._plan(lo, hi)
+            ridx = dr.arange(mi.UInt32, lo, hi)
+            E = dr.gather(mi.Color3f, self.E, ridx)
+            rho = dr.gather(mi.Color3f, self.rho, ridx)
+            AL = dr.zeros(mi.Color3f, m)
+            if dr.width(cols):
+                dr.scatter_reduce(dr.ReduceOp.Add, AL, self._source(L, cols) * vals, rows)
+            acc = dr.zeros(mi.Color3f, hi - lo)
+            dr.scatter_reduce(dr.ReduceOp.Add, acc, dr.gather(mi.Color3f, AL, fcols) * fvals,
+                              frows)
+            return E + rho * acc
         a, b = int(self.indptr[lo]), int(self.indptr[hi])
         if lo == 0 and hi == self.n:
             rows, cols, vals = self.rows, self.cols, self.vals
@@ -112,10 +162,7 @@ class _Kernel:
             rho = dr.gather(mi.Color3f, self.rho, ridx)
         acc = dr.zeros(mi.Color3f, hi - lo)
         if b > a:
-            src = dr.gather(mi.Color3f, L, cols)
-            if self.Eg is not None:
-                src = src - dr.gather(mi.Color3f, self.Eg, cols)
-            dr.scatter_reduce(dr.ReduceOp.Add, acc, src * vals, rows)
+            dr.scatter_reduce(dr.ReduceOp.Add, acc, self._source(L, cols) * vals, rows)
         return E + rho * acc
 
 

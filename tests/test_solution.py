@@ -92,6 +92,7 @@ def test_interrupted_write_leaves_old_solution(solved, tmp_path, monkeypatch):
     (["--sphere-radius", "0.5"], "sphere-radius"),
     (["--max-memory", "0.0001"], "GiB"),
     (["--transfer-radius", "0"], "transfer-radius"),
+    (["--footprint", "-1"], "footprint"),
 ])
 def test_solve_user_errors_exit_2(tmp_path, args, msg):
     res = CliRunner().invoke(main, ["solve", "furnace", "-o", str(tmp_path / "s"), "--quiet",

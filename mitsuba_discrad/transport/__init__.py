@@ -44,6 +44,19 @@ class Transport:
     directions: int
     seconds: float = 0.0
     stats: dict = field(default_factory=dict)
+    #: Optional receiver footprint (n, n), row-stochastic (:mod:`.footprint`): the gathered
+    #: light is then ``F (A L)``.
+    F: sp.csr_matrix | None = None
+
+    def gather(self, L: np.ndarray) -> np.ndarray:
+        """Gathered radiance ``A L`` (``F (A L)`` with a footprint) for (n,) or (n, c) ``L``."""
+        x = self.A @ L
+        return x if self.F is None else self.F @ x
+
+    @property
+    def env_seen(self) -> np.ndarray:
+        """Weight of the environment per receiver, (n,): ``env`` (``F env`` with a footprint)."""
+        return self.env if self.F is None else self.F @ self.env
 
     @property
     def pairs(self) -> int:
@@ -53,8 +66,10 @@ class Transport:
         return int(self.A.shape[0]) * int(self.directions) // 2
 
     def memory_bytes(self) -> int:
+        F = 0 if self.F is None else self.F.data.nbytes + self.F.indices.nbytes + \
+            self.F.indptr.nbytes
         return int(self.A.data.nbytes + self.A.indices.nbytes + self.A.indptr.nbytes
-                   + self.env.nbytes)
+                   + self.env.nbytes + F)
 
 
 class PairAccumulator:

@@ -1,0 +1,95 @@
+r"""Receiver footprint: an element gathers over a disc of its own surface, not over itself alone.
+
+Each element's gathered (indirect) radiance is a sum over the lines (or rays) that meet it, and
+which lines meet an element of one voxel depends on where the lattice happens to cross it: a
+direction is met by 0, 1 or 2 lines with the same mean.  The weights are unbiased, but
+neighbouring elements differ by this sampling noise (5-7% of the indirect light on the Cornell
+box's walls at resolution 64, with 678 directions), which the display shows as voxel-sized
+speckle and the adaptive subdivision chases.  Widening the receiver to a disc of radius
+``R = radius * h`` of its own surface averages the gather of the elements there:
+
+.. math::  A' = F A, \qquad env' = F\, env, \qquad
+           F_{ik} = \frac{w_{ik}}{\sum_k w_{ik}}, \quad
+           w_{ik} = A_k \left(1 - \frac{|p_i - p_k|^2}{R^2}\right)^2
+           \ [\text{same shape and side},\ n_i \cdot n_k > 1/2]
+
+``F`` is row-stochastic, so every row of ``A'`` keeps its sum (energy is conserved: a closed
+furnace stays exactly closed) and a uniform field stays uniform.  The same kernel and the same
+element selection as the display's restricted transfer (:mod:`mitsuba_discrad.transfer`): no
+average across a corner, between the two sides of a wall, or between a luminaire and the ceiling
+behind it.  Only the indirect part is widened: emission and the shot direct light (``D``) keep
+their own element.  What it costs: the indirect light is blurred over ``R`` (a contact shadow of
+indirect light widens by about ``R``; the display's transfer kernel blurs by as much).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
+
+from ..voxelize import Elements
+from . import Transport
+
+#: Normals of averaged elements must agree this well (the display's restricted transfer).
+MIN_COS = 0.5
+
+
+def footprint_matrix(els: Elements, radius: float) -> sp.csr_matrix:
+    """The row-stochastic averaging matrix ``F`` (n, n) over discs of ``radius`` voxel sizes.
+
+    Parameters
+    ----------
+    els : Elements
+    radius : float
+        Disc radius in voxel sizes (> 0).
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix, (n, n) float64
+        Rows sum to one; the diagonal is the largest entry of its row (an element always
+        averages itself in, with weight ``A_i``).
+    """
+    if not radius > 0:
+        raise ValueError(f"radius must be > 0, got {radius}")
+    n = len(els)
+    R = float(radius) * els.grid.h
+    rows, cols = [np.arange(n)], [np.arange(n)]
+    key = els.shape.astype(np.int64) * 2 + els.side
+    order = np.argsort(key, kind="stable")
+    bounds = np.flatnonzero(np.diff(key[order])) + 1
+    for idx in np.split(order, bounds):
+        if len(idx) < 2:
+            continue
+        pairs = cKDTree(els.p[idx]).query_pairs(R, output_type="ndarray")
+        if not len(pairs):
+            continue
+        i, j = idx[pairs[:, 0]], idx[pairs[:, 1]]
+        ok = np.einsum("ij,ij->i", els.n[i], els.n[j]) > MIN_COS
+        i, j = i[ok], j[ok]
+        rows += [i, j]
+        cols += [j, i]
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    d2 = np.sum((els.p[r] - els.p[c]) ** 2, axis=1) / (R * R)
+    w = els.area[c] * np.clip(1.0 - d2, 0.0, 1.0) ** 2
+    F = sp.csr_matrix((w, (r, c)), shape=(n, n))
+    s = np.asarray(F.sum(axis=1)).ravel()
+    return (sp.diags(1.0 / np.maximum(s, 1e-300)) @ F).tocsr()
+
+
+def widen(T: Transport, els: Elements, radius: float) -> Transport:
+    """``T`` with every receiver widened to its footprint (``T.F = F``; ``A`` is kept as it is:
+    ``F A`` would have about 9x its non-zeros at a radius of 2 voxels).
+
+    ``stats`` gains ``footprint_radius``, ``footprint_nnz`` (non-zeros of ``F``) and
+    ``footprint_seconds``; ``seconds`` includes the time spent here.
+    """
+    t0 = time.perf_counter()
+    F = footprint_matrix(els, radius)
+    secs = time.perf_counter() - t0
+    stats = dict(T.stats, footprint_radius=float(radius), footprint_nnz=int(F.nnz),
+                 footprint_seconds=secs)
+    return replace(T, F=F, seconds=T.seconds + secs, stats=stats)
