@@ -17,7 +17,8 @@ origins spread over the element.  Every element uses the same ``samples`` points
 Sobol' set, :func:`sample_pattern`), so the estimate is one fixed quadrature rule and its error
 varies smoothly from element to element.  Measured on the Cornell box at resolution 64, 64 samples,
 against 1024: median relative error per element 0.09% (independent stratified samples per
-element: 0.44%); the 1% tail (penumbrae, partly hidden elements) is alike, 27% against 34%.
+element: 0.44%); the 99th percentile (penumbrae, partly hidden elements) is alike, 27% against
+34%.
 
 Point and spot lights *need* this (they have no elements to be gathered from); for area lights it
 is optional (``--direct discrete`` keeps the seed's pure gathering).

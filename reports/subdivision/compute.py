@@ -16,8 +16,13 @@ Errors (relMSE, eps 0.01):
   moves the conclusions); ``equal_error_tested``: the equal-error facets against the path tracer
   with a significance test on the references' noise (:func:`tested_ratio`).
 
-Writes ``results.json`` and the stills beside this file.
-Run: ``.venv/bin/python reports/subdivision/compute.py`` (about 6 minutes on 2 cores; the path
+Each scene is solved twice: with the default parameters (every ladder), and with a receiver
+footprint of 2 voxels (``Params(footprint=2)``: the gathered light averaged over a disc of each
+element's surface, less voxel-sized noise in the element field; uniform and default adaptive
+meshes only), to see how much of the adaptive gain the solution's noise takes away.
+
+Writes ``results.json`` and the stills (default solve) beside this file.
+Run: ``.venv/bin/python reports/subdivision/compute.py`` (about 8 minutes on 2 cores; the path
 references are cached in ``~/.cache/mitsuba-discrad``).
 """
 
@@ -55,12 +60,17 @@ LADDERS = {
     "adaptive-seed": ({"criterion": "seed", "size_limit": 4.0}, [0.25, 0.5, 1]),
 }
 STILL = ("adaptive", 8)  # the default mesh parameters (with min_size FINEST)
+FOOTPRINT = 2.0  # voxel sizes, the second solve of each scene
 KEYS = ("relmse_vs_finest", "relmse_vs_path", "relmse_vs_path_a", "relmse_vs_path_b")
 
 
-def run(scene: str) -> dict:
+def run(scene: str, params: Params | None = None, ladders: dict | None = None,
+        stills: bool = True) -> dict:
+    """One solve of ``scene`` with ``params`` (default parameters), all meshes of ``ladders``."""
+    params = params or Params()
+    ladders = LADDERS if ladders is None else ladders
     model = load_scene(scene)
-    result = solve_scene(model, Params())
+    result = solve_scene(model, params)
     tmp = Path(tempfile.mkdtemp(prefix="discrad-subdiv-"))
 
     def image(mp: MeshParams, tag: str, facets: bool = False):
@@ -73,10 +83,12 @@ def run(scene: str) -> dict:
         return r["image"], int(sum(len(m.F) for m in meshes)), secs
 
     finest, finest_faces, _ = image(MeshParams(mesh="uniform", max_edge=FINEST), "finest")
-    write_images(finest, HERE / f"{scene}-finest.exr")
+    if stills:
+        write_images(finest, HERE / f"{scene}-finest.exr")
     refs = [reference_image(model, REF_SPP, RES, seed=s) for s in (0, 1000)]
     path = 0.5 * (refs[0]["image"] + refs[1]["image"])
-    write_images(path, HERE / f"{scene}-path-{2 * REF_SPP}spp.exr")
+    if stills:
+        write_images(path, HERE / f"{scene}-path-{2 * REF_SPP}spp.exr")
 
     def errors(img):
         return {"relmse_vs_finest": relmse(img, finest), "relmse_vs_path": relmse(img, path),
@@ -94,7 +106,7 @@ def run(scene: str) -> dict:
         rows.append({"mesh": "uniform", "max_edge": e, "faces": faces, "seconds": secs,
                      **errors(img)})
         print(scene, rows[-1], file=sys.stderr)
-    for label, (fields, ladder) in LADDERS.items():
+    for label, (fields, ladder) in ladders.items():
         for s in ladder:
             mp = MeshParams(mesh="adaptive", sensitivity=s, min_size=FINEST, **fields)
             img, faces, secs = image(mp, f"{label}{s}")
@@ -102,15 +114,16 @@ def run(scene: str) -> dict:
             rows.append({"mesh": label, "sensitivity": s, "params": asdict(mp), "faces": faces,
                          "seconds": secs, **errors(img)})
             print(scene, {k: v for k, v in rows[-1].items() if k != "params"}, file=sys.stderr)
-            if (label, s) == STILL:
+            if stills and (label, s) == STILL:
                 write_images(img, HERE / f"{scene}-adaptive.exr")
                 fimg = image(mp, f"{label}{s}", facets=True)[0]
                 write_images(fimg, HERE / f"{scene}-adaptive-facets.exr")
     img, faces, secs = image(MeshParams(), "default")
     default = {"mesh": "default", "params": asdict(MeshParams()), "faces": faces,
                "seconds": secs, **errors(img)}
-    tested = {label: tested_ratio(rows, images, path, path_var, label) for label in LADDERS}
-    return {"scene": scene, "resolution": Params().resolution, "image": list(RES), "spp": SPP,
+    tested = {label: tested_ratio(rows, images, path, path_var, label) for label in ladders}
+    return {"scene": scene, "solve": solve_label(params), "params": asdict(params),
+            "resolution": params.resolution, "image": list(RES), "spp": SPP,
             "seed": SEED, "equal_error_tested": tested,
             "reference_spp": [REF_SPP, REF_SPP],
             "reference_noise": [float(np.mean(r["variance"] / (r["image"] ** 2 + 0.01)))
@@ -191,11 +204,20 @@ def facet_ratio(runs, key: str, adaptive: str) -> list[dict]:
     return out
 
 
+def solve_label(params: Params) -> str:
+    return f"footprint {params.footprint:g}" if params.footprint else "default solve"
+
+
 def main():
-    studies = [run("cornell-box"), run("room")]
+    # the default solve with every ladder; then a solve with a receiver footprint of 2 voxels
+    # (less voxel-sized noise in the element field), uniform and default adaptive meshes only
+    smooth = Params(footprint=FOOTPRINT)
+    studies = [run("cornell-box"), run("room"),
+               run("cornell-box", smooth, {"adaptive": LADDERS["adaptive"]}, stills=False),
+               run("room", smooth, {"adaptive": LADDERS["adaptive"]}, stills=False)]
     for st in studies:
         st["equal_error"] = {f"{a}/{k}": facet_ratio(st["runs"], k, a)
-                             for a in LADDERS for k in KEYS}
+                             for a in st["equal_error_tested"] for k in KEYS}
     (HERE / "results.json").write_text(json.dumps(studies, indent=1))
 
 

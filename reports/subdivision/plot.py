@@ -26,7 +26,7 @@ def _pct(q) -> str:
 
 
 def plot(studies) -> None:
-    fig, axes = plt.subplots(2, len(studies), figsize=(6 * len(studies), 8.5), squeeze=False)
+    fig, axes = plt.subplots(2, len(studies), figsize=(5.5 * len(studies), 8.5), squeeze=False)
     for col, st in enumerate(studies):
         for row, key in enumerate(METRICS):
             ax = axes[row, col]
@@ -46,8 +46,8 @@ def plot(studies) -> None:
                             textcoords="offset points", xytext=(4, 5), fontsize=8)
             if key == "relmse_vs_path":
                 ax.axhline(st["finest_vs_path"], color="grey", lw=0.8, ls="--")
-            ax.set_title(f"{st['scene']} ({st['elements']} elements): relMSE {METRICS[key]}",
-                         fontsize=9)
+            ax.set_title(f"{st['scene']}, {st.get('solve', 'default solve')} "
+                         f"({st['elements']} elements):\nrelMSE {METRICS[key]}", fontsize=9)
             ax.set_xlabel("facets")
             ax.set_ylabel("relMSE")
             ax.grid(True, which="both", alpha=0.3)
@@ -61,25 +61,22 @@ def plot(studies) -> None:
 
 
 def table(studies) -> str:
-    lines = ["| scene | metric | ladder | " + " | ".join(
+    lines = ["| scene | solve | metric | ladder | " + " | ".join(
         f"uniform {q['uniform_edge']} ({q['uniform_faces']})"
         for q in studies[0]["equal_error"]["adaptive/relmse_vs_finest"]) + " |"]
-    lines.append("|" + "---|" * (3 + len(studies[0]["equal_error"]
+    lines.append("|" + "---|" * (4 + len(studies[0]["equal_error"]
                                         ["adaptive/relmse_vs_finest"])))
     for st in studies:
+        solve = st.get("solve", "default solve")
         for key in ("relmse_vs_finest", "relmse_vs_path", "relmse_vs_path_a",
                     "relmse_vs_path_b"):
-            for mesh in STYLES:
-                if mesh == "uniform":
-                    continue
+            for mesh in st["equal_error_tested"]:
                 qs = st["equal_error"][f"{mesh}/{key}"]
-                lines.append(f"| {st['scene']} | {key} | {mesh} | "
+                lines.append(f"| {st['scene']} | {solve} | {key} | {mesh} | "
                              + " | ".join(_pct(q) for q in qs) + " |")
-        for mesh in STYLES:
-            if mesh != "uniform":
-                qs = st["equal_error_tested"][mesh]
-                lines.append(f"| {st['scene']} | relmse_vs_path, tested (2 SE) | {mesh} | "
-                             + " | ".join(_pct(q) for q in qs) + " |")
+        for mesh, qs in st["equal_error_tested"].items():
+            lines.append(f"| {st['scene']} | {solve} | relmse_vs_path, tested (2 SE) | {mesh} | "
+                         + " | ".join(_pct(q) for q in qs) + " |")
     return "\n".join(lines) + "\n"
 
 
