@@ -17,6 +17,7 @@ from .errors import DiscradError
 from .scene import SceneModel, load_scene
 from .solve import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
 from .transport import METHODS, Transport
+from .transport.footprint import DEFAULT_FOOTPRINT
 from .voxelize import DEFAULT_RESOLUTION, Elements, Grid, estimate_memory, voxelize
 
 DEFAULT_SPHERE_RADIUS = 6.0
@@ -39,7 +40,7 @@ class Params:
     direct: str = "shoot"
     direct_samples: int = DEFAULT_DIRECT_SAMPLES
     line_spacing: float = 1.0
-    footprint: float = 0.0
+    footprint: float = DEFAULT_FOOTPRINT
     max_memory: int = DEFAULT_MAX_MEMORY
     seed: int = 0
 

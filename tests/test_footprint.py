@@ -16,7 +16,7 @@ from mitsuba_discrad.voxelize import voxelize
 @pytest.fixture(scope="module")
 def cornell():
     model = load_scene("cornell-box")
-    return model, solve_scene(model, Params(resolution=32)), \
+    return model, solve_scene(model, Params(resolution=32, footprint=0.0)), \
         solve_scene(model, Params(resolution=32, footprint=2.0))
 
 
@@ -28,6 +28,8 @@ def test_matrix_rows_and_support(cornell):
     assert np.all(els.shape[F.row] == els.shape[F.col])  # never across shapes ...
     assert np.all(els.side[F.row] == els.side[F.col])  # ... or sides
     assert np.all(np.einsum("ij,ij->i", els.n[F.row], els.n[F.col]) > footprint.MIN_COS)
+    off = np.abs(np.einsum("ij,ij->i", els.p[F.col] - els.p[F.row], els.n[F.row]))
+    assert off.max() <= footprint.PLANE_TOL * els.grid.h  # a disc of the receiver's plane
     d = np.linalg.norm(els.p[F.row] - els.p[F.col], axis=1)
     assert d.max() < 2.0 * els.grid.h
     assert np.mean(np.diff(F.tocsr().indptr)) > 8  # a disc of 2 voxels holds ~12 elements

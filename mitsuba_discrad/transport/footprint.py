@@ -11,15 +11,28 @@ speckle and the adaptive subdivision chases.  Widening the receiver to a disc of
 .. math::  A' = F A, \qquad env' = F\, env, \qquad
            F_{ik} = \frac{w_{ik}}{\sum_k w_{ik}}, \quad
            w_{ik} = A_k \left(1 - \frac{|p_i - p_k|^2}{R^2}\right)^2
-           \ [\text{same shape and side},\ n_i \cdot n_k > 1/2]
+           \ [\text{same shape and side},\ n_i \cdot n_k > 0.9,\
+               |n_i \cdot (p_k - p_i)|, |n_k \cdot (p_i - p_k)| \le h / 4]
 
 ``F`` is row-stochastic, so every row of ``A'`` keeps its sum (energy is conserved: a closed
-furnace stays exactly closed) and a uniform field stays uniform.  The same kernel and the same
-element selection as the display's restricted transfer (:mod:`mitsuba_discrad.transfer`): no
-average across a corner, between the two sides of a wall, or between a luminaire and the ceiling
-behind it.  Only the indirect part is widened: emission and the shot direct light (``D``) keep
-their own element.  What it costs: the indirect light is blurred over ``R`` (a contact shadow of
-indirect light widens by about ``R``; the display's transfer kernel blurs by as much).
+furnace stays exactly closed) and a uniform field stays uniform.  The kernel is the display's
+(:mod:`mitsuba_discrad.transfer`), the selection stricter: a disc of the receiver's own plane (no
+average across a corner, between the two sides of a wall, between a luminaire and the ceiling
+behind it, or around a curved surface, whose orientations see different light).  Only the
+indirect part is widened: emission and the shot direct light (``D``) keep their own element.
+What it costs: the indirect light is blurred over ``R`` (a contact shadow of indirect light widens
+by about ``R``; the display's transfer kernel blurs by as much), and about 0.1 s at resolution 64
+(``F`` has ~10 non-zeros per row against ~120 for ``A``).
+
+The default radius is 2 voxels.  Measured (``reports/subdivision/``, 160x160 at 64 spp against two
+1024-spp path references, finest display): relMSE on ``room`` 0.0108 without, 0.0100 with it
+(0.0097 at a radius of 3), on the Cornell box 3.09e-4 and 3.06e-4 (3.15e-4 at 3); the voxel-to-
+voxel noise of the indirect light on the Cornell box's back wall at resolution 32 falls from 8.9%
+to 4.7% of its mean (``tests/test_footprint.py``).  Where a surface is only a few voxels across it
+blurs real variation: at resolution 16 (25 cm voxels) the inside of the room's lampshade, lit by
+its lamp, is averaged from rim to rim along its height, more of its light reaches the openings,
+and the whole room comes out 4-9% brighter than without the footprint (at resolution 64: 0-1%,
+the lampshade 2.6%).
 """
 
 from __future__ import annotations
@@ -34,8 +47,12 @@ from scipy.spatial import cKDTree
 from ..voxelize import Elements
 from . import Transport
 
-#: Normals of averaged elements must agree this well (the display's restricted transfer).
-MIN_COS = 0.5
+#: Normals of averaged elements must agree this well, and each centroid must lie this close to
+#: the other's tangent plane (voxel sizes).
+MIN_COS = 0.9
+PLANE_TOL = 0.25
+#: Default radius (voxel sizes, ``--footprint``); 0 turns the footprint off.
+DEFAULT_FOOTPRINT = 2.0
 
 
 def footprint_matrix(els: Elements, radius: float) -> sp.csr_matrix:
@@ -68,7 +85,10 @@ def footprint_matrix(els: Elements, radius: float) -> sp.csr_matrix:
         if not len(pairs):
             continue
         i, j = idx[pairs[:, 0]], idx[pairs[:, 1]]
-        ok = np.einsum("ij,ij->i", els.n[i], els.n[j]) > MIN_COS
+        # the same plane: a curved surface (the inside of a lampshade) keeps its own gathers
+        off = np.maximum(np.abs(np.einsum("ij,ij->i", els.p[j] - els.p[i], els.n[i])),
+                         np.abs(np.einsum("ij,ij->i", els.p[i] - els.p[j], els.n[j])))
+        ok = (np.einsum("ij,ij->i", els.n[i], els.n[j]) > MIN_COS) & (off <= PLANE_TOL * els.grid.h)
         i, j = i[ok], j[ok]
         rows += [i, j]
         cols += [j, i]
