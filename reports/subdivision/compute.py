@@ -16,13 +16,14 @@ Errors (relMSE, eps 0.01):
   moves the conclusions); ``equal_error_tested``: the equal-error facets against the path tracer
   with a significance test on the references' noise (:func:`tested_ratio`).
 
-Each scene is solved twice: with the default parameters (every ladder), and with a receiver
-footprint of 2 voxels (``Params(footprint=2)``: the gathered light averaged over a disc of each
-element's surface, less voxel-sized noise in the element field; uniform and default adaptive
-meshes only), to see how much of the adaptive gain the solution's noise takes away.
+Each scene is solved three times: with the default parameters (every ladder), without the
+receiver footprint (``Params(footprint=0)``: the voxel-to-voxel noise of the line lattice stays in
+the element field), and with a smoother solve (``sphere_radius=12``: 2,646 directions instead of
+678, less ray effect; ``footprint=3``); the last two with the uniform and the default adaptive
+meshes only, to see how much of the adaptive gain the solution's noise takes away.
 
 Writes ``results.json`` and the stills (default solve) beside this file.
-Run: ``.venv/bin/python reports/subdivision/compute.py`` (about 8 minutes on 2 cores; the path
+Run: ``.venv/bin/python reports/subdivision/compute.py`` (about 9 minutes on 2 cores; the path
 references are cached in ``~/.cache/mitsuba-discrad``).
 """
 
@@ -60,7 +61,8 @@ LADDERS = {
     "adaptive-seed": ({"criterion": "seed", "size_limit": 4.0}, [0.25, 0.5, 1]),
 }
 STILL = ("adaptive", 8)  # the default mesh parameters (with min_size FINEST)
-FOOTPRINT = 2.0  # voxel sizes, the second solve of each scene
+#: the other solves of each scene: no receiver footprint; more directions (2,646) and a wider one
+OTHER_SOLVES = [Params(footprint=0.0), Params(sphere_radius=12, footprint=3.0)]
 KEYS = ("relmse_vs_finest", "relmse_vs_path", "relmse_vs_path_a", "relmse_vs_path_b")
 
 
@@ -205,16 +207,20 @@ def facet_ratio(runs, key: str, adaptive: str) -> list[dict]:
 
 
 def solve_label(params: Params) -> str:
-    return f"footprint {params.footprint:g}" if params.footprint else "default solve"
+    d = Params()
+    parts = [f"{k.replace('_', ' ')} {getattr(params, k):g}" for k in ("sphere_radius", "footprint")
+             if getattr(params, k) != getattr(d, k)]
+    return ", ".join(parts) or "default solve"
 
 
 def main():
-    # the default solve with every ladder; then a solve with a receiver footprint of 2 voxels
-    # (less voxel-sized noise in the element field), uniform and default adaptive meshes only
-    smooth = Params(footprint=FOOTPRINT)
-    studies = [run("cornell-box"), run("room"),
-               run("cornell-box", smooth, {"adaptive": LADDERS["adaptive"]}, stills=False),
-               run("room", smooth, {"adaptive": LADDERS["adaptive"]}, stills=False)]
+    # the default solve with every ladder; then, uniform and default adaptive meshes only, the
+    # same without the receiver footprint, and a smoother solve (more directions, wider
+    # footprint)
+    one = {"adaptive": LADDERS["adaptive"]}
+    studies = [run("cornell-box"), run("room")]
+    for params in OTHER_SOLVES:
+        studies += [run(scene, params, one, stills=False) for scene in ("cornell-box", "room")]
     for st in studies:
         st["equal_error"] = {f"{a}/{k}": facet_ratio(st["runs"], k, a)
                              for a in st["equal_error_tested"] for k in KEYS}
