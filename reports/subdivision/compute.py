@@ -23,7 +23,7 @@ the element field), and with a smoother solve (``sphere_radius=12``: 2,646 direc
 meshes only, to see how much of the adaptive gain the solution's noise takes away.
 
 Writes ``results.json`` and the stills (default solve) beside this file.
-Run: ``.venv/bin/python reports/subdivision/compute.py`` (about 9 minutes on 2 cores; the path
+Run: ``.venv/bin/python reports/subdivision/compute.py`` (about 7 minutes on 2 cores; the path
 references are cached in ``~/.cache/mitsuba-discrad``).
 """
 
@@ -55,7 +55,7 @@ UNIFORM = [8, 4, 2, 1, 0.5]
 # label -> (MeshParams fields, sensitivities); min_size FINEST so that every ladder can reach the
 # finest display's resolution
 LADDERS = {
-    "adaptive": ({}, [0.125, 0.25, 0.5, 1, 2, 4, 8, 16, 32, 64, 128]),
+    "adaptive": ({}, [0.125, 0.25, 0.5, 1, 2, 4, 8, 16, 32, 64, 128, 256, 512]),
     "adaptive-sigma4": ({"size_limit": 4.0}, [0.25, 0.5, 1, 2, 4, 8]),
     "adaptive-density6": ({"control_density": 6}, [1, 4, 16]),
     "adaptive-seed": ({"criterion": "seed", "size_limit": 4.0}, [0.25, 0.5, 1]),
