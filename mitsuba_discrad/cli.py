@@ -187,7 +187,7 @@ def solve_options(f):
                      show_default=True, help="Emitter samples per element (--direct shoot)."),
         click.option("--footprint", type=float, default=Params.footprint, show_default=True,
                      help="Receiver footprint (voxel sizes): each element's gathered indirect "
-                     "light is averaged over a disc of its own surface (less voxel-sized "
+                     "light is averaged over a disc of its own plane (less voxel-sized "
                      "noise, indirect light blurred over the disc); 0: off."),
         click.option("--tol", type=float, default=Params.tol, show_default=True,
                      help="Stop when the max relative change between sweeps is below it."),

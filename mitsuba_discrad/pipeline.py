@@ -17,7 +17,7 @@ from .errors import DiscradError
 from .scene import SceneModel, load_scene
 from .solve import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
 from .transport import METHODS, Transport
-from .transport.footprint import DEFAULT_FOOTPRINT
+from .transport.footprint import DEFAULT_FOOTPRINT, widen
 from .voxelize import DEFAULT_RESOLUTION, Elements, Grid, estimate_memory, voxelize
 
 DEFAULT_SPHERE_RADIUS = 6.0
@@ -189,9 +189,7 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
         T = sphere.build(els, omega, dOmega,
                          progress=(lambda k: progress.advance(1)) if progress else None)
     if params.footprint > 0:
-        from .transport import footprint
-
-        T = footprint.widen(T, els, params.footprint)
+        T = widen(T, els, params.footprint)
     seconds["transport"] = time.perf_counter() - t
 
     D = H = None

@@ -110,14 +110,17 @@ class _Kernel:
         need = np.unique(Fb.indices)  # rows of A L the block averages
         local = np.full(self.n, -1, np.int64)
         local[need] = np.arange(len(need))
-        ip = self.A.indptr
-        cnt = ip[need + 1] - ip[need]
-        start = np.repeat(ip[need] - np.cumsum(cnt) + cnt, cnt)
-        ent = start + np.arange(int(cnt.sum()))
-        plan = (len(need),
-                mi.UInt32(np.repeat(np.arange(len(need)), cnt).astype(np.uint32)),
-                mi.UInt32(self.A.indices[ent].astype(np.uint32)),
-                mi.Float(self.A.data[ent].astype(np.float32)),
+        if len(need) == self.n:  # every row (Jacobi): A's device arrays as they are
+            a_part = (self.rows, self.cols, self.vals)
+        else:
+            ip = self.A.indptr
+            cnt = ip[need + 1] - ip[need]
+            start = np.repeat(ip[need] - np.cumsum(cnt) + cnt, cnt)
+            ent = start + np.arange(int(cnt.sum()))
+            a_part = (mi.UInt32(np.repeat(np.arange(len(need)), cnt).astype(np.uint32)),
+                      mi.UInt32(self.A.indices[ent].astype(np.uint32)),
+                      mi.Float(self.A.data[ent].astype(np.float32)))
+        plan = (len(need), *a_part,
                 mi.UInt32(np.repeat(np.arange(hi - lo), np.diff(Fb.indptr)).astype(np.uint32)),
                 mi.UInt32(local[Fb.indices].astype(np.uint32)),
                 mi.Float(Fb.data.astype(np.float32)))
