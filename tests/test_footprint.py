@@ -32,6 +32,10 @@ def test_matrix_rows_and_support(cornell):
     assert off.max() <= footprint.PLANE_TOL * els.grid.h  # a disc of the receiver's plane
     d = np.linalg.norm(els.p[F.row] - els.p[F.col], axis=1)
     assert d.max() < 2.0 * els.grid.h
+    for s in np.unique(els.shape[F.row]):  # the disc stays small against its surface
+        m = els.shape[F.row] == s
+        cap = footprint.SURFACE_FRACTION * np.sqrt(els.shape_area(0)[s] / np.pi)
+        assert d[m].max() <= cap + 1e-12
     assert np.mean(np.diff(F.tocsr().indptr)) > 8  # a disc of 2 voxels holds ~12 elements
     with pytest.raises(ValueError, match="radius"):
         footprint.footprint_matrix(els, 0.0)
@@ -84,6 +88,19 @@ def test_less_voxel_noise_same_light(cornell):
     m2 = np.array([s["mean_radiance"] for s in r2.shape_means()])
     np.testing.assert_allclose(m2, m0, rtol=1e-2, atol=1e-4)
     assert r2.transport.stats["footprint_radius"] == 2.0
+
+
+def test_small_cavity_is_not_averaged_rim_to_rim():
+    """The room at resolution 16 (25 cm voxels): the lampshade, 0.3 m^2, is a few voxels tall.
+    The cap by the surface's size keeps its inside from being averaged rim to rim: every
+    shape's mean stays within 2.5% of the solve without a footprint (without the cap the
+    whole room came out 4-9% brighter)."""
+    model = load_scene("room")
+    m0 = [s["mean_radiance"][1] for s in solve_scene(model, Params(resolution=16,
+                                                                   footprint=0)).shape_means()]
+    m2 = [s["mean_radiance"][1] for s in solve_scene(model, Params(resolution=16,
+                                                                   footprint=2)).shape_means()]
+    np.testing.assert_allclose(m2, m0, rtol=0.025)
 
 
 def test_negative_footprint_is_refused():

@@ -14,6 +14,9 @@ speckle and the adaptive subdivision chases.  Widening the receiver to a disc of
            \ [\text{same shape and side},\ n_i \cdot n_k > 0.9,\
                |n_i \cdot (p_k - p_i)|, |n_k \cdot (p_i - p_k)| \le h / 4]
 
+with ``R = min(radius * h, sqrt(A_s / pi) / 4)``, ``A_s`` the area of the shape's side: the disc
+stays small against its surface.
+
 ``F`` is row-stochastic, so every row of ``A'`` keeps its sum (energy is conserved: a closed
 furnace stays exactly closed) and a uniform field stays uniform.  The kernel is the display's
 (:mod:`mitsuba_discrad.transfer`), the selection stricter: a disc of the receiver's own plane (no
@@ -28,11 +31,11 @@ The default radius is 2 voxels.  Measured (``reports/subdivision/``, 160x160 at 
 1024-spp path references, finest display): relMSE on ``room`` 0.0108 without, 0.0100 with it
 (0.0097 at a radius of 3), on the Cornell box 3.09e-4 and 3.06e-4 (3.15e-4 at 3); the voxel-to-
 voxel noise of the indirect light on the Cornell box's back wall at resolution 32 falls from 8.9%
-to 4.7% of its mean (``tests/test_footprint.py``).  Where a surface is only a few voxels across it
-blurs real variation: at resolution 16 (25 cm voxels) the inside of the room's lampshade, lit by
-its lamp, is averaged from rim to rim along its height, more of its light reaches the openings,
-and the whole room comes out 4-9% brighter than without the footprint (at resolution 64: 0-1%,
-the lampshade 2.6%).
+to 4.7% of its mean (``tests/test_footprint.py``).  Without the cap by the surface's size a
+surface only a few voxels across has its real variation blurred: at resolution 16 (25 cm voxels)
+the inside of the room's lampshade, lit by its lamp, was averaged from rim to rim along its
+height, more of its light reached the openings, and the whole room came out 4-9% brighter than
+without the footprint; with the cap, 0-2% (at resolution 64: 0-1%, the lampshade 2.7%).
 """
 
 from __future__ import annotations
@@ -51,6 +54,8 @@ from . import Transport
 #: the other's tangent plane (voxel sizes).
 MIN_COS = 0.9
 PLANE_TOL = 0.25
+#: The disc's radius is at most this fraction of sqrt(surface area / pi) (shape and side).
+SURFACE_FRACTION = 0.25
 #: Default radius (voxel sizes, ``--footprint``); 0 turns the footprint off.
 DEFAULT_FOOTPRINT = 2.0
 
@@ -74,14 +79,18 @@ def footprint_matrix(els: Elements, radius: float) -> sp.csr_matrix:
         raise ValueError(f"radius must be > 0, got {radius}")
     n = len(els)
     R = float(radius) * els.grid.h
-    rows, cols = [np.arange(n)], [np.arange(n)]
+    rows, cols, rad = [np.arange(n)], [np.arange(n)], [np.full(n, R)]
     key = els.shape.astype(np.int64) * 2 + els.side
     order = np.argsort(key, kind="stable")
     bounds = np.flatnonzero(np.diff(key[order])) + 1
     for idx in np.split(order, bounds):
         if len(idx) < 2:
             continue
-        pairs = cKDTree(els.p[idx]).query_pairs(R, output_type="ndarray")
+        # the disc must stay small against its surface (a lampshade a few voxels tall would be
+        # averaged rim to rim): radius at most SURFACE_FRACTION of the radius of a disc of the
+        # surface's area
+        Rs = min(R, SURFACE_FRACTION * np.sqrt(els.area[idx].sum() / np.pi))
+        pairs = cKDTree(els.p[idx]).query_pairs(Rs, output_type="ndarray")
         if not len(pairs):
             continue
         i, j = idx[pairs[:, 0]], idx[pairs[:, 1]]
@@ -92,8 +101,10 @@ def footprint_matrix(els: Elements, radius: float) -> sp.csr_matrix:
         i, j = i[ok], j[ok]
         rows += [i, j]
         cols += [j, i]
+        rad += [np.full(len(i), Rs)] * 2
     r, c = np.concatenate(rows), np.concatenate(cols)
-    d2 = np.sum((els.p[r] - els.p[c]) ** 2, axis=1) / (R * R)
+    Rr = np.concatenate(rad)
+    d2 = np.sum((els.p[r] - els.p[c]) ** 2, axis=1) / (Rr * Rr)
     w = els.area[c] * np.clip(1.0 - d2, 0.0, 1.0) ** 2
     F = sp.csr_matrix((w, (r, c)), shape=(n, n))
     s = np.asarray(F.sum(axis=1)).ravel()
