@@ -28,8 +28,9 @@ by about ``R``; the display's transfer kernel blurs by as much), and about 0.1 s
 (``F`` has ~10 non-zeros per row against ~120 for ``A``).
 
 The default radius is 2 voxels.  Measured (``reports/subdivision/``, 160x160 at 64 spp against two
-1024-spp path references, finest display): relMSE on ``room`` 0.0108 without, 0.0100 with it
-(0.0097 at a radius of 3), on the Cornell box 3.09e-4 and 3.06e-4 (3.15e-4 at 3); the voxel-to-
+1024-spp path references, finest display): relMSE on ``room`` 0.0108 without, 0.0100 with it,
+on the Cornell box 3.09e-4 and 3.06e-4 (at a radius of 3, with a first version of the selection:
+0.0097 and 3.15e-4); the voxel-to-
 voxel noise of the indirect light on the Cornell box's back wall at resolution 32 falls from 8.9%
 to 4.7% of its mean (``tests/test_footprint.py``).  Without the cap by the surface's size a
 surface only a few voxels across has its real variation blurred: at resolution 16 (25 cm voxels)
