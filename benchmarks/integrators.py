@@ -53,17 +53,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 # importing the package chooses the variant and registers the integrators
-from mitsuba_discrad import load_scene, solution  # noqa: E402
-from mitsuba_discrad.binding import substitute  # noqa: E402
-from mitsuba_discrad.display import MeshParams, display_meshes  # noqa: E402
+from mitsuba_discrad import load_scene
+from mitsuba_discrad.display.meshes import MeshParams, display_meshes  # noqa: E402
 from mitsuba_discrad.errors import SolutionError  # noqa: E402
-from mitsuba_discrad.pipeline import Params, solve_scene  # noqa: E402
-from mitsuba_discrad.render import (  # noqa: E402
-    integrator_dict,
-    make_sensor,
-    render_image,
-    write_images,
-)
+from mitsuba_discrad.render.images import integrator_dict, make_sensor, render_image, write_images
+from mitsuba_discrad.solution import format as solution  # noqa: E402
+from mitsuba_discrad.solution.binding import substitute  # noqa: E402
+from mitsuba_discrad.solve.pipeline import Params, solve_scene  # noqa: E402
 
 EPS = 0.01
 LUMA = np.array([0.2126, 0.7152, 0.0722])

@@ -52,7 +52,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from mitsuba_discrad.binding import ATTR_LIN, ATTR_LIN_BACK, attach
+from mitsuba_discrad.solution.binding import ATTR_LIN, ATTR_LIN_BACK, attach
 
 PARAMS = ("solution", "max_depth", "glossy", "facets", "facet_width", "hide_emitters")
 GLOSSY_MODES = ("trace", "radiosity")

@@ -22,7 +22,7 @@ except BackendError as _ex:
 
 from . import integrators as _integrators  # noqa: E402,F401  (registers the plugins)
 from .errors import DiscradError, SceneError, SolutionError, SolverError  # noqa: E402
-from .scene import SceneModel, ShapeModel, load_scene  # noqa: E402
+from .scene.model import SceneModel, ShapeModel, load_scene  # noqa: E402
 
 __all__ = [
     "BackendError", "DiscradError", "SceneError", "SolutionError", "SolverError",

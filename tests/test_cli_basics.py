@@ -11,7 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 import mitsuba_discrad
-from mitsuba_discrad.cli import main
+from mitsuba_discrad.cli.app import main
 
 CBOX_IDS = ["floor", "ceiling", "back", "red-wall", "green-wall", "short-block", "tall-block",
             "light"]

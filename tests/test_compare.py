@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from mitsuba_discrad.cli import main
+from mitsuba_discrad.cli.app import main
 from mitsuba_discrad.compare import metrics as M
-from mitsuba_discrad.compare import reference as REF
+from mitsuba_discrad.compare import references as REF
 from mitsuba_discrad.compare import sweep as S
 
 
@@ -116,7 +116,7 @@ def test_aggregate_equal_time_and_equal_error():
 
 def test_crease_vertices_split_a_cube_not_a_plane():
     from mitsuba_discrad.compare.methods import crease_vertices
-    from mitsuba_discrad.subdivide import uniform_subdivide
+    from mitsuba_discrad.display.subdivide import uniform_subdivide
 
     V = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
@@ -177,7 +177,7 @@ def test_reference_is_cached(cache):
 
 def _tiny_reference(tmp_path, res=(16, 16)):
     from mitsuba_discrad import load_scene
-    from mitsuba_discrad.compare.reference import write_reference
+    from mitsuba_discrad.compare.references import write_reference
 
     model = load_scene("cornell-box")
     ref = REF.reference_image(model, 16, res, passes=4)

@@ -37,8 +37,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mitsuba_discrad import directions as dirmod
-from mitsuba_discrad.directions import (
+from mitsuba_discrad.transport import directions as dirmod
+from mitsuba_discrad.transport.directions import (
     direction_count,
     discrete_sphere,
     hemisphere_cos_sum,

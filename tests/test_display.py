@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from mitsuba_discrad import solution
-from mitsuba_discrad.display import MeshParams, display_meshes, simple_point_mask
-from mitsuba_discrad.pipeline import Params, solve_scene
-from mitsuba_discrad.subdivide import mesh_edges
+from mitsuba_discrad.display.meshes import MeshParams, display_meshes, simple_point_mask
+from mitsuba_discrad.display.subdivide import mesh_edges
+from mitsuba_discrad.solution import format as solution
+from mitsuba_discrad.solve.pipeline import Params, solve_scene
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +90,7 @@ def test_simple_point_modes(solved, mode):
 def test_export_ply_and_gltf(solved, tmp_path):
     import trimesh
 
-    from mitsuba_discrad.export import export
+    from mitsuba_discrad.render.export import export
 
     _, meshes, out = solved
     info = export(out, tmp_path / "c.ply")

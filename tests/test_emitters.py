@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mitsuba_discrad import DiscradError, load_scene
-from mitsuba_discrad.pipeline import Params, solve_scene
+from mitsuba_discrad.solve.pipeline import Params, solve_scene
 
 
 def _plane(rho=0.5):
@@ -78,8 +78,8 @@ def test_direct_light_error_is_smooth_across_elements():
     sample points, so the estimate's error is a smooth function of the receiver: neighbouring
     elements' relative errors differ by < 0.3% (independent samples per element: 2.0%), and
     their rms is < 1.2% (independent: 1.5%) at 16 samples per element."""
-    from mitsuba_discrad.direct import direct_incident
-    from mitsuba_discrad.voxelize import voxelize
+    from mitsuba_discrad.solve.direct import direct_incident
+    from mitsuba_discrad.voxels.voxelize import voxelize
 
     a, h, Le = 0.1, 0.5, 5.0
     scene = load_scene({"type": "scene", "floor": _plane(),

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from mitsuba_discrad import DiscradError, load_scene
-from mitsuba_discrad.directions import discrete_sphere
-from mitsuba_discrad.pipeline import Params, solve_scene
-from mitsuba_discrad.solve import solve
+from mitsuba_discrad.solve.pipeline import Params, solve_scene
+from mitsuba_discrad.solve.sweeps import solve
 from mitsuba_discrad.transport import footprint, lines
-from mitsuba_discrad.voxelize import voxelize
+from mitsuba_discrad.transport.directions import discrete_sphere
+from mitsuba_discrad.voxels.voxelize import voxelize
 
 
 @pytest.fixture(scope="module")

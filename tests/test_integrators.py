@@ -14,13 +14,15 @@ from click.testing import CliRunner
 from PIL import Image
 
 import mitsuba_discrad  # noqa: F401  (variant + plugin registration)
-from mitsuba_discrad import SolutionError, binding, load_scene, solution
-from mitsuba_discrad import flythrough as FT
-from mitsuba_discrad.cli import main
-from mitsuba_discrad.display import MeshParams, display_meshes
-from mitsuba_discrad.pipeline import Params, solve_scene
-from mitsuba_discrad.render import make_sensor, render_image, render_solution
-from mitsuba_discrad.scene import resolve_scene
+from mitsuba_discrad import SolutionError, load_scene
+from mitsuba_discrad.cli.app import main
+from mitsuba_discrad.display.meshes import MeshParams, display_meshes
+from mitsuba_discrad.render import flythrough as FT
+from mitsuba_discrad.render.images import make_sensor, render_image, render_solution
+from mitsuba_discrad.scene.model import resolve_scene
+from mitsuba_discrad.solution import binding
+from mitsuba_discrad.solution import format as solution
+from mitsuba_discrad.solve.pipeline import Params, solve_scene
 
 SMALL = dict(sphere_radius=4)
 

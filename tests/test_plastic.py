@@ -2,11 +2,17 @@
 
 import numpy as np
 
-from mitsuba_discrad import load_scene, solution
-from mitsuba_discrad.display import MeshParams, display_meshes
-from mitsuba_discrad.pipeline import Params, solve_scene
-from mitsuba_discrad.render import integrator_dict, make_sensor, render_image, render_solution
-from mitsuba_discrad.scene import bundled_scenes
+from mitsuba_discrad import load_scene
+from mitsuba_discrad.display.meshes import MeshParams, display_meshes
+from mitsuba_discrad.render.images import (
+    integrator_dict,
+    make_sensor,
+    render_image,
+    render_solution,
+)
+from mitsuba_discrad.scene.model import bundled_scenes
+from mitsuba_discrad.solution import format as solution
+from mitsuba_discrad.solve.pipeline import Params, solve_scene
 
 
 def test_plastic_cornell_box_matches_path_tracer(tmp_path, mi):

@@ -5,7 +5,7 @@ import zlib
 import numpy as np
 import pytest
 
-from mitsuba_discrad.polygon import (
+from mitsuba_discrad.scene.polygon import (
     SIN2_THETA_MIN,
     projection_axis,
     read_obj_polygons,

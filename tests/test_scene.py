@@ -362,7 +362,7 @@ def test_optimize_false_keeps_meshes_apart(mi, tmp_path):
 
 
 def test_mitsuba_scene_object_is_accepted(mi):
-    sc = mi.load_file(str(mitsuba_discrad.scene.resolve_scene("plates")), optimize=False)
+    sc = mi.load_file(str(mitsuba_discrad.scene.model.resolve_scene("plates")), optimize=False)
     m = load_scene(sc)
     assert [s.id for s in m.shapes] == ["emitter", "receiver"]
     assert m.source == "<mitsuba.Scene>"

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from mitsuba_discrad import SolutionError, load_scene, solution
-from mitsuba_discrad.cli import main
-from mitsuba_discrad.pipeline import Params, solve_scene
+from mitsuba_discrad import SolutionError, load_scene
+from mitsuba_discrad.cli.app import main
+from mitsuba_discrad.solution import format as solution
+from mitsuba_discrad.solve.pipeline import Params, solve_scene
 
 KEYS = {"method", "solver", "resolution", "elements", "directions", "iterations", "residual",
         "residuals", "seconds", "memory_bytes", "shapes"}

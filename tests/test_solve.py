@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from mitsuba_discrad import SolverError, load_scene
-from mitsuba_discrad.directions import discrete_sphere
-from mitsuba_discrad.pipeline import Params, solve_scene
-from mitsuba_discrad.solve import solve
+from mitsuba_discrad.solve.pipeline import Params, solve_scene
+from mitsuba_discrad.solve.sweeps import solve
 from mitsuba_discrad.transport import lines
-from mitsuba_discrad.voxelize import voxelize
+from mitsuba_discrad.transport.directions import discrete_sphere
+from mitsuba_discrad.voxels.voxelize import voxelize
 
 
 @pytest.fixture(scope="module")
@@ -118,7 +118,7 @@ def test_thin_wall_does_not_leak(thickness):
 
 def test_cornell_box_matches_path_tracer():
     """Per-shape mean radiance within 3% of Mitsuba's path tracer (0.3-0.6% standard error)."""
-    from mitsuba_discrad.reference import shape_radiance
+    from mitsuba_discrad.compare.shape_reference import shape_radiance
 
     r = solve_scene("cornell-box", Params(resolution=48))
     ref = shape_radiance(r.scene.mi_scene, 1 << 18)
@@ -158,7 +158,7 @@ def test_shape_radiance_keeps_an_emitters_own_radiance():
     """The room's lamp (a horizontal disc emitting 150, 125, 95 downwards) seen from just in
     front: its emission plus a little reflected light.  Looking exactly along its normal,
     Mitsuba's coherent first hit missed 97% of the rays and the lamp came out at 5.7."""
-    from mitsuba_discrad.reference import shape_radiance
+    from mitsuba_discrad.compare.shape_reference import shape_radiance
 
     ref = shape_radiance(load_scene("room").mi_scene, 1 << 14)
     L = ref["lamp"]["mean"]

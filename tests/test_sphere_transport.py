@@ -16,11 +16,11 @@ import pytest
 
 import mitsuba_discrad  # noqa: F401  (variant first)
 from mitsuba_discrad import load_scene
-from mitsuba_discrad.directions import discrete_sphere
-from mitsuba_discrad.grid import BrickMap
-from mitsuba_discrad.solve import solve
+from mitsuba_discrad.solve.sweeps import solve
 from mitsuba_discrad.transport import lines, sphere
-from mitsuba_discrad.voxelize import Elements, Grid, voxelize
+from mitsuba_discrad.transport.directions import discrete_sphere
+from mitsuba_discrad.voxels.bricks import BrickMap
+from mitsuba_discrad.voxels.voxelize import Elements, Grid, voxelize
 
 
 def synthetic(dims, items, h=1.0):
@@ -176,7 +176,7 @@ def test_thin_wall_does_not_leak():
 
 def test_agrees_with_lines_on_cornell_box():
     """Same elements and directions: per-shape means within 1% (measured: at most 0.40%)."""
-    from mitsuba_discrad.direct import direct_radiance
+    from mitsuba_discrad.solve.direct import direct_radiance
 
     scene = load_scene("cornell-box")
     els = voxelize(scene, 32)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial import Delaunay
 
-from mitsuba_discrad.subdivide import (
+from mitsuba_discrad.display.subdivide import (
     adaptive_subdivide,
     barycentric_lattice,
     color_distance,
@@ -329,7 +329,7 @@ def test_uniform_subdivide_is_fast_enough():
 def test_interpolation_criterion_ignores_linear_gradients():
     """A linear colour ramp is reproduced exactly by Gouraud shading: the interpolation
     criterion leaves it alone while the seed's (farthest colours apart) refines it."""
-    from mitsuba_discrad.subdivide import adaptive_subdivide
+    from mitsuba_discrad.display.subdivide import adaptive_subdivide
 
     V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
     F = np.array([[0, 1, 2], [0, 2, 3]])

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from mitsuba_discrad.topology import (
+from mitsuba_discrad.voxels.topology import (
     MODES,
     OFFSETS,
     decode_codes,

@@ -5,8 +5,8 @@ import time
 import numpy as np
 import pytest
 
-from mitsuba_discrad.subdivide import adaptive_subdivide, mesh_edges, uniform_subdivide
-from mitsuba_discrad.transfer import (
+from mitsuba_discrad.display.subdivide import adaptive_subdivide, mesh_edges, uniform_subdivide
+from mitsuba_discrad.display.transfer import (
     DEFAULT_RADIUS,
     ElementIndex,
     corner_radiance,
@@ -191,7 +191,7 @@ def test_cube_corner_does_not_average_across_edges():
 
 @pytest.fixture(scope="module")
 def cornell():
-    from mitsuba_discrad.pipeline import Params, solve_scene
+    from mitsuba_discrad.solve.pipeline import Params, solve_scene
 
     r = solve_scene("cornell-box", Params(resolution=32))
     return r, ElementIndex.from_elements(r.elements)

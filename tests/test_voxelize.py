@@ -5,7 +5,7 @@ import pytest
 from scipy import ndimage
 
 from mitsuba_discrad import load_scene
-from mitsuba_discrad.voxelize import voxelize
+from mitsuba_discrad.voxels.voxelize import voxelize
 
 SIX = ndimage.generate_binary_structure(3, 1)  # 6-connectivity
 
@@ -31,7 +31,7 @@ def _outside_reaches_inside(els, inside_points) -> bool:
 ])
 def test_closed_mesh_six_separates(shape, resolution, mi):
     """A 6-connected flood fill from outside never reaches the inside of a closed mesh."""
-    from mitsuba_discrad.scene import bundled_scenes
+    from mitsuba_discrad.scene.model import bundled_scenes
 
     shape = dict(shape)
     if shape["type"] == "cube":

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..solution import jsonable
+from ..solution.format import jsonable
 
 METHODS = ("discrad", "path", "bake", "ptracer")
 SOLVE_KEYS = ("method", "solver", "resolution", "voxel_size", "sphere_radius", "nodes", "tol",
@@ -73,7 +73,9 @@ def solve_discrad(model, spec: dict, sol_dir) -> dict:
     """The discrad part that does not depend on the image: solve, display meshes, solution
     directory ``sol_dir``; returns ``{"seconds": {solve, meshes, write, solve_stages},
     "stats", "result"}``."""
-    from .. import display, pipeline, solution
+    from ..display import meshes as display
+    from ..solution import format as solution
+    from ..solve import pipeline
 
     solve_kw = {k: spec[k] for k in SOLVE_KEYS if k in spec and k != "method"}
     solve_kw["method"] = spec.get("transport", "lines")
@@ -98,7 +100,7 @@ def solve_discrad(model, spec: dict, sol_dir) -> dict:
 def render_discrad(model, sol_dir, spec: dict, res, seed: int = 0) -> tuple:
     """The hybrid render of a solution directory: ``(image, seconds)`` (scene substitution
     included)."""
-    from ..render import render_solution
+    from ..render.images import render_solution
 
     r = render_solution(model, sol_dir, "discrad", int(spec.get("spp", 64)), tuple(res),
                         seed=seed, max_depth=spec.get("max_depth"))
@@ -120,7 +122,7 @@ def run_discrad(model, spec: dict, res, seed: int = 0) -> dict:
 
 def run_path(model, spec: dict, res, seed: int = 0, kind: str = "path") -> dict:
     """Mitsuba's ``path`` (or ``ptracer``) at ``spec["spp"]``."""
-    from .. import render as R
+    from ..render import images as R
 
     spp = int(spec.get("spp", 64))
     integ = (R.integrator_dict("path") if kind == "path"
@@ -220,10 +222,10 @@ def run_bake(model, spec: dict, res, seed: int = 0) -> dict:
     """The Monte Carlo vertex bake (see the module docstring)."""
     import mitsuba as mi
 
-    from .. import subdivide
-    from ..binding import NEEDS_RADIANCE
-    from ..display import DisplayMesh, write_ply
-    from ..render import make_sensor, render_image
+    from ..display import subdivide
+    from ..display.meshes import DisplayMesh, write_ply
+    from ..render.images import make_sensor, render_image
+    from ..solution.binding import NEEDS_RADIANCE
 
     samples = int(spec.get("samples", 64))
     edge = float(np.max(model.bbox[1] - model.bbox[0])) / float(spec.get("mesh_resolution", 48))
@@ -328,7 +330,7 @@ def spec_time(rec: dict) -> float:
 
 def run_task(task: dict) -> dict:
     """Run one task, compare it with the reference, write EXR/PNG/JSON; returns the record."""
-    from .. import render as R
+    from ..render import images as R
     from . import metrics as M
 
     model = load(task["scene"], task.get("defines"))

@@ -48,7 +48,7 @@ def reference_noise(ref, var, eps: float = EPS) -> float:
 
 def srgb01(img, exposure: float = 1.0) -> np.ndarray:
     """Tone-mapped sRGB in [0, 1] (float64), as the PNGs."""
-    from ..render import tonemap
+    from ..render.images import tonemap
 
     return tonemap(np.asarray(img, np.float32), exposure).astype(np.float64) / 255.0
 

@@ -96,7 +96,7 @@ def build_specs(cfg: dict, methods=METHOD_CHOICES) -> list[dict]:
 
 
 def _dump(obj, path: Path) -> None:
-    from ..solution import jsonable
+    from ..solution.format import jsonable
 
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     tmp.write_text(json.dumps(obj, indent=1, default=jsonable))
@@ -117,8 +117,8 @@ def get_reference(model, spp, res, out_dir: Path | None = None, progress=None) -
     """The cached reference, copied as ``reference.exr`` (+ ``.var.exr``, ``.png``) into
     ``out_dir``; returns ``{"image", "variance", "meta", "cached", "files"}`` with ``files``
     pointing at the copies when ``out_dir`` is given."""
-    from ..render import write_images
-    from .reference import reference_image
+    from ..render.images import write_images
+    from .references import reference_image
 
     ref = reference_image(model, spp, res, progress=progress)
     if out_dir is not None:
@@ -142,7 +142,7 @@ def compute_compare(scene: str, out_dir, *, defines=None, preset: str = "quick",
     Returns the ``compare.json`` dict.
     """
     from .. import load_scene
-    from ..render import read_exr
+    from ..render.images import read_exr
     from . import metrics as M
     from .methods import spec_time
     from .sweep import aggregate, run_tasks
@@ -410,7 +410,7 @@ def estimate_preset(cmp: dict, stability_seconds: float, preset: str = "full") -
     (images with 4x the pixels, references with 4x the samples per pixel; the solves do not
     grow with the pixels).
     """
-    from ..directions import discrete_sphere
+    from ..transport.directions import discrete_sphere
 
     cfg = PRESETS[preset]
     runs = [r for r in cmp["runs"] if r["name"] != "path-equal-time"]

@@ -91,15 +91,16 @@ TITLES = {
 
 
 def _solve(model, **params):
-    from ..pipeline import Params, solve_scene
+    from ..solve.pipeline import Params, solve_scene
 
     return solve_scene(model, Params(**params))
 
 
 def _hybrid(model, result, res, spp, mesh_params=None, seed=7):
     """Display meshes + a temporary solution + the hybrid render; (image, seconds)."""
-    from .. import display, solution
-    from ..render import render_solution
+    from ..display import meshes as display
+    from ..render.images import render_solution
+    from ..solution import format as solution
 
     mp = mesh_params or display.MeshParams()
     t0 = time.perf_counter()
@@ -114,7 +115,7 @@ def _hybrid(model, result, res, spp, mesh_params=None, seed=7):
 
 
 def _path(model, res, spp, seed=11, integrator=None):
-    from .. import render as R
+    from ..render import images as R
 
     sensor = R.make_sensor(model.mi_scene, tuple(res), spp, seed)
     return R.render_image(model.mi_scene, integrator or R.integrator_dict("path"), sensor, spp,
@@ -122,7 +123,7 @@ def _path(model, res, spp, seed=11, integrator=None):
 
 
 def _reference(model, res, spp):
-    from .reference import reference_image
+    from .references import reference_image
 
     return reference_image(model, spp, tuple(res))
 
@@ -130,7 +131,7 @@ def _reference(model, res, spp):
 def _png(img, path: Path, exposure: float = 1.0) -> str:
     from PIL import Image
 
-    from ..render import tonemap
+    from ..render.images import tonemap
 
     Image.fromarray(tonemap(img, exposure)).save(path)
     return path.name
@@ -476,7 +477,7 @@ def compute_corners(out: Path, cfg: dict, base: dict) -> dict:
     from PIL import Image
 
     from .. import load_scene
-    from ..display import MeshParams
+    from ..display.meshes import MeshParams
 
     model = load_scene("cornell-box")
     ref = _reference(model, base["res"], base["ref_spp"])
@@ -609,7 +610,7 @@ def tiny_light_scene(out: Path, scale: float) -> Path:
     multiplied by ``1 / scale^2`` (the same power); written as ``out/cbox-light-<scale>.xml``."""
     import xml.etree.ElementTree as ET
 
-    from ..scene import resolve_scene
+    from ..scene.model import resolve_scene
 
     src = resolve_scene("cornell-box")
     tree = ET.parse(src)

@@ -48,7 +48,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from ..voxelize import Elements
+from ..voxels.voxelize import Elements
 from . import Transport
 
 #: Normals of averaged elements must agree this well, and each centroid must lie this close to

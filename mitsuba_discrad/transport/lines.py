@@ -38,7 +38,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ..voxelize import Elements
+from ..voxels.voxelize import Elements
 from . import PairAccumulator, Transport
 
 DEFAULT_SPACING = 1.0

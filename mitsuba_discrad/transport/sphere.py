@@ -43,8 +43,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from ..grid import BRICK, BRICK_CELLS, BRICK_LOG2, BrickMap
-from ..voxelize import Elements
+from ..voxels.bricks import BRICK, BRICK_CELLS, BRICK_LOG2, BrickMap
+from ..voxels.voxelize import Elements
 from . import PairAccumulator, Transport
 
 #: Rays per Dr.Jit launch.

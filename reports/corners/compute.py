@@ -19,16 +19,17 @@ from pathlib import Path
 
 import numpy as np
 
-from mitsuba_discrad import load_scene, solution
-from mitsuba_discrad.display import MeshParams, display_meshes, simple_point_mask
-from mitsuba_discrad.pipeline import Params, solve_scene
-from mitsuba_discrad.render import (
+from mitsuba_discrad import load_scene
+from mitsuba_discrad.display.meshes import MeshParams, display_meshes, simple_point_mask
+from mitsuba_discrad.render.images import (
     integrator_dict,
     make_sensor,
     render_image,
     render_solution,
     write_images,
 )
+from mitsuba_discrad.solution import format as solution
+from mitsuba_discrad.solve.pipeline import Params, solve_scene
 
 HERE = Path(__file__).parent
 RES = (240, 180)

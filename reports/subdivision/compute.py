@@ -38,12 +38,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mitsuba_discrad import load_scene, solution
+from mitsuba_discrad import load_scene
 from mitsuba_discrad.compare.metrics import relmse
-from mitsuba_discrad.compare.reference import reference_image
-from mitsuba_discrad.display import MeshParams, display_meshes
-from mitsuba_discrad.pipeline import Params, solve_scene
-from mitsuba_discrad.render import render_solution, write_images
+from mitsuba_discrad.compare.references import reference_image
+from mitsuba_discrad.display.meshes import MeshParams, display_meshes
+from mitsuba_discrad.render.images import render_solution, write_images
+from mitsuba_discrad.solution import format as solution
+from mitsuba_discrad.solve.pipeline import Params, solve_scene
 
 HERE = Path(__file__).parent
 RES = (160, 160)

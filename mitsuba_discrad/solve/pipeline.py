@@ -11,14 +11,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import directions as dirs
+from ..errors import DiscradError
+from ..scene.model import SceneModel, load_scene
+from ..transport import METHODS, Transport
+from ..transport import directions as dirs
+from ..transport.footprint import DEFAULT_FOOTPRINT, widen
+from ..voxels.voxelize import DEFAULT_RESOLUTION, Elements, Grid, estimate_memory, voxelize
 from .direct import DEFAULT_DIRECT_SAMPLES, DIRECT_MODES, direct_incident
-from .errors import DiscradError
-from .scene import SceneModel, load_scene
-from .solve import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
-from .transport import METHODS, Transport
-from .transport.footprint import DEFAULT_FOOTPRINT, widen
-from .voxelize import DEFAULT_RESOLUTION, Elements, Grid, estimate_memory, voxelize
+from .sweeps import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
 
 DEFAULT_SPHERE_RADIUS = 6.0
 DEFAULT_NODES = "surfel"
@@ -179,12 +179,12 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
         progress.stage(f"transport ({params.method})", len(omega))
     t = time.perf_counter()
     if params.method == "lines":
-        from .transport import lines
+        from ..transport import lines
 
         T = lines.build(els, omega, dOmega, spacing=params.line_spacing,
                         progress=(lambda k: progress.advance(1)) if progress else None)
     else:
-        from .transport import sphere
+        from ..transport import sphere
 
         T = sphere.build(els, omega, dOmega,
                          progress=(lambda k: progress.advance(1)) if progress else None)

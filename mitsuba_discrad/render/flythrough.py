@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DiscradError
+from ..errors import DiscradError
 
 AXES = ("up", "y")
 
@@ -130,7 +130,7 @@ def make_sensor_at(mi_scene, to_world, res=None, spp: int = 16, seed: int = 0):
     ``res``), placed at ``to_world`` (4x4)."""
     import mitsuba as mi
 
-    from .render import make_sensor
+    from .images import make_sensor
 
     base = make_sensor(mi_scene, res, spp, seed)  # checks: a sensor exists, it is perspective
     params = mi.traverse(base)
@@ -162,8 +162,8 @@ def render_orbit(scene_model, sol_dir, out_dir, frames: int = 30, kind: str = "d
     """
     from PIL import Image
 
-    from .binding import substitute
-    from .render import integrator_dict, render_image, tonemap, write_images
+    from ..solution.binding import substitute
+    from .images import integrator_dict, render_image, tonemap, write_images
 
     if spp < 1:
         raise DiscradError(f"--spp must be >= 1, got {spp}")

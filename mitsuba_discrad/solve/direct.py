@@ -30,7 +30,7 @@ import warnings
 
 import numpy as np
 
-from .voxelize import Elements
+from ..voxels.voxelize import Elements
 
 DIRECT_MODES = ("shoot", "discrete")
 DEFAULT_DIRECT_SAMPLES = 64

@@ -107,7 +107,7 @@ def reference_image(scene_model, spp: int = 4096, res=(128, 128), *, passes: int
     global RENDER_COUNT
     import mitsuba as mi
 
-    from .. import render as R
+    from ..render import images as R
 
     spp = int(spp)
     if spp < 1:
@@ -176,7 +176,7 @@ def reference_image(scene_model, spp: int = 4096, res=(128, 128), *, passes: int
 def write_reference(ref: dict, out_exr) -> dict:
     """Write a reference to ``OUT.exr`` (mean), ``OUT.var.exr`` (variance of the mean) and
     ``OUT.png`` (tone-mapped); returns the paths."""
-    from .. import render as R
+    from ..render import images as R
 
     out = Path(out_exr)
     files = R.write_images(ref["image"], out)

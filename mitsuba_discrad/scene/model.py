@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SceneError
+from ..errors import SceneError
 
 #: Bundled scenes, by name (``cornell-box`` -> ``scenes/cornell-box.xml``).
 SCENES_PACKAGE = "mitsuba_discrad.scenes"
@@ -190,7 +190,7 @@ def resolve_scene(scene: str | os.PathLike) -> Path:
 
 def load_mitsuba_scene(scene, **params):
     """Load with Mitsuba, shapes kept apart (``optimize=False``); errors become SceneError."""
-    from . import runtime
+    from .. import runtime
 
     runtime.init_backend()
     import mitsuba as mi

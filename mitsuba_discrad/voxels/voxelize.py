@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import DiscradError
-from .scene import SceneModel, eval_reflectance
+from ..errors import DiscradError
+from ..scene.model import SceneModel, eval_reflectance
 
 #: The 26 lattice directions (unit), used to bin facet orientations.
 LATTICE_DIRS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)

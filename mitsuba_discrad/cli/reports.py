@@ -8,11 +8,11 @@ from pathlib import Path
 
 import click
 
-from .cli import Progress, UserError, _emit, _lib, main, parse_defines, scene_params
+from .app import Progress, UserError, _emit, _lib, main, parse_defines, scene_params
 
 
 def _res(res):
-    from .render import parse_res
+    from ..render.images import parse_res
 
     return parse_res(res)
 
@@ -79,8 +79,8 @@ def _discrad_ladder(text):
 def reference(scene, spp, res, passes, seed, no_cache, out, defines, as_json, quiet):
     """Path-traced reference image of SCENE (Mitsuba `path`, unbounded depth), cached."""
     lib = _lib()
-    from .compare import metrics as M
-    from .compare.reference import cache_dir, default_passes, reference_image, write_reference
+    from ..compare import metrics as M
+    from ..compare.references import cache_dir, default_passes, reference_image, write_reference
 
     if spp < 1:
         raise UserError(f"--spp must be >= 1, got {spp}")
@@ -170,7 +170,7 @@ def _overrides(discrad_ladder, discrad_spp, path_spp, bake_samples, bake_mesh_re
 
 
 def _methods(text):
-    from .compare.report import METHOD_CHOICES
+    from ..compare.report import METHOD_CHOICES
 
     ms = [m.strip() for m in text.split(",") if m.strip()]
     bad = [m for m in ms if m not in METHOD_CHOICES]
@@ -205,7 +205,7 @@ def compare(scene, preset, res, ref_spp, methods, discrad_ladder, discrad_spp, p
             keep_exr, plots, defines, as_json, quiet):
     """Compare discrad with Mitsuba's path tracer (and a vertex bake, ptracer) on SCENE."""
     _lib()
-    from .compare import report as RP
+    from ..compare import report as RP
 
     if workers < 0:
         raise UserError(f"--workers must be >= 0, got {workers}")
@@ -295,8 +295,8 @@ def report(scenes, out_dir, preset, stability, only, plot_only, workers, schedul
     """Regenerate the reports: one comparison per SCENE (default: cornell-box), the stability
     suite, and the README.md index."""
     _lib()
-    from .compare import report as RP
-    from .compare import stability as ST
+    from ..compare import report as RP
+    from ..compare import stability as ST
 
     if workers < 0:
         raise UserError(f"--workers must be >= 0, got {workers}")

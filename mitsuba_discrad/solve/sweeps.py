@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import SolverError
-from .transport import Transport
+from ..errors import SolverError
+from ..transport import Transport
 
 SOLVERS = ("jacobi", "gauss-seidel")
 DEFAULT_TOL = 1e-4

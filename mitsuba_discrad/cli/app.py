@@ -15,7 +15,7 @@ import warnings
 import click
 import numpy as np
 
-from .solution import jsonable
+from ..solution.format import jsonable
 
 EXIT_USER = 2
 
@@ -47,8 +47,8 @@ class DiscradGroup(click.Group):
     """Turns library errors into the CLI's exit codes."""
 
     def invoke(self, ctx):
-        from .errors import DiscradError
-        from .runtime import BackendError
+        from ..errors import DiscradError
+        from ..runtime import BackendError
 
         try:
             return super().invoke(ctx)
@@ -87,7 +87,7 @@ def parse_defines(defines) -> dict:
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 def doctor(as_json):
     """Print the Dr.Jit variant, the libLLVM in use, the GPU and versions."""
-    from . import runtime
+    from .. import runtime
 
     info = runtime.describe()
 
@@ -161,8 +161,8 @@ class Progress:
 
 
 def solve_options(f):
-    from .pipeline import DEFAULT_SPHERE_RADIUS, Params
-    from .voxelize import DEFAULT_RESOLUTION
+    from ..solve.pipeline import DEFAULT_SPHERE_RADIUS, Params
+    from ..voxels.voxelize import DEFAULT_RESOLUTION
 
     opts = [
         click.option("--method", type=click.Choice(["lines", "sphere"]), default="lines",
@@ -202,7 +202,7 @@ def solve_options(f):
 
 
 def mesh_options(f):
-    from .display import MeshParams
+    from ..display.meshes import MeshParams
 
     d = MeshParams()
     opts = [
@@ -245,7 +245,7 @@ def mesh_options(f):
 
 def make_mesh_params(opts: dict):
     """Pop the mesh options out of ``opts`` into a MeshParams."""
-    from .display import MeshParams
+    from ..display.meshes import MeshParams
 
     keys = ("mesh", "transfer", "transfer_radius", "simple_points", "min_size", "size_limit",
             "sensitivity", "criterion", "control_density", "max_edge")
@@ -253,7 +253,7 @@ def make_mesh_params(opts: dict):
 
 
 def build_meshes(result, mesh_params, prog):
-    from .display import display_meshes
+    from ..display.meshes import display_meshes
 
     n = sum(1 for s in result.scene.shapes if s.material != "none")
     prog.stage(f"display meshes ({mesh_params.mesh})", n)
@@ -262,7 +262,7 @@ def build_meshes(result, mesh_params, prog):
 
 def make_params(method, solver, resolution, voxel_size, sphere_radius, nodes, direct,
                 direct_samples, footprint, tol, max_iterations, max_memory):
-    from .pipeline import Params
+    from ..solve.pipeline import Params
 
     return Params(method=method, solver=solver, resolution=resolution, voxel_size=voxel_size,
                   sphere_radius=sphere_radius, nodes=nodes, direct=direct,
@@ -283,7 +283,8 @@ def make_params(method, solver, resolution, voxel_size, sphere_radius, nodes, di
 def solve(scene, out_dir, defines, as_json, quiet, **opts):
     """Voxelise SCENE, build the transport, solve the discrete radiosity equation."""
     _lib()
-    from . import pipeline, solution
+    from ..solution import format as solution
+    from ..solve import pipeline
 
     mesh_params = make_mesh_params(opts)
     params = make_params(**opts)
@@ -315,7 +316,7 @@ def solve(scene, out_dir, defines, as_json, quiet, **opts):
 def bench(scene, method, quick, as_json):
     """Solver throughput (updates/s) and growth of solve time with elements x directions."""
     _lib()
-    from . import bench as B
+    from ..solve import bench as B
 
     ladder = ((24, 3.0), (32, 3.0), (48, 3.0)) if quick else B.DEFAULT_LADDER
 
@@ -360,10 +361,11 @@ def demo(out_dir, resolution, res, spp, reference_spp, reference_samples, as_jso
     _lib()
     from pathlib import Path
 
-    from . import pipeline, solution
-    from . import render as R
-    from .display import MeshParams
-    from .reference import shape_radiance
+    from ..compare.shape_reference import shape_radiance
+    from ..display.meshes import MeshParams
+    from ..render import images as R
+    from ..solution import format as solution
+    from ..solve import pipeline
 
     out = Path(out_dir)
     params = pipeline.Params()
@@ -475,7 +477,7 @@ def render(scene, sol_dir, integrator, spp, res, facets, max_depth, seed, bmp, o
            as_json):
     """Render SCENE with a solution: the hybrid (default) or the preview."""
     lib = _lib()
-    from . import render as R
+    from ..render import images as R
 
     if spp < 1:
         raise UserError(f"--spp must be >= 1, got {spp}")
@@ -522,8 +524,8 @@ def flythrough(scene, sol_dir, frames, out_dir, integrator, spp, res, axis, dist
                exr, seed, defines, as_json, quiet):
     """Orbit the camera around SCENE and render every frame from ONE solution."""
     lib = _lib()
-    from . import flythrough as FT
-    from . import render as R
+    from ..render import flythrough as FT
+    from ..render import images as R
 
     if frames < 1:
         raise UserError(f"--frames must be >= 1, got {frames}")
@@ -556,7 +558,7 @@ def flythrough(scene, sol_dir, frames, out_dir, integrator, spp, res, axis, dist
 def export_cmd(sol_dir, fmt, exposure, out, as_json):
     """One vertex-coloured mesh of a solution (tone-mapped sRGB colours + linear radiance)."""
     _lib()
-    from .export import export
+    from ..render.export import export
 
     info = export(sol_dir, out, fmt, exposure)
     _emit(info, as_json, lambda o: click.echo(
@@ -573,7 +575,7 @@ def _not_yet(name):
     return cmd
 
 
-from . import cli_reports  # noqa: E402,F401  (registers reference, compare, report)
+from . import reports as cli_reports  # noqa: E402,F401  (registers reference, compare, report)
 
 for _name in ("reference", "compare", "report", "export"):
     if _name not in main.commands:

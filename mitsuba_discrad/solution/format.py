@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SolutionError
+from ..errors import SolutionError
 
 FORMAT = "mitsuba-discrad-solution"
 VERSION = 1
@@ -68,7 +68,7 @@ def write(result, out_dir, meshes=None, mesh_params=None, extra_files: dict | No
             origin=els.grid.origin, h=np.array(els.grid.h), dims=els.grid.dims)
         mesh_entries = []
         if meshes:
-            from .display import write_ply
+            from ..display.meshes import write_ply
 
             (tmp / "shapes").mkdir()
             for i, m in enumerate(meshes):

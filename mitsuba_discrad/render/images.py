@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DiscradError
+from ..errors import DiscradError
 
 INTEGRATORS = {"discrad": "discrad", "preview": "discrad_preview", "path": "path"}
 
@@ -89,7 +89,7 @@ def render_solution(scene_model, sol_dir, kind: str = "discrad", spp: int = 16, 
 
     Returns ``{"image", "seconds": {"load", "render"}, "spp", "resolution"}``.
     """
-    from .binding import substitute
+    from ..solution.binding import substitute
 
     t0 = time.perf_counter()
     scene = substitute(scene_model, sol_dir)

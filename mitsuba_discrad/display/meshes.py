@@ -64,12 +64,12 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
     """Display meshes of every shape of a solved :class:`~.pipeline.Result`."""
     params = params or MeshParams()
     if params.mesh not in MESH_MODES:
-        from .errors import DiscradError
+        from ..errors import DiscradError
 
         raise DiscradError(f"--mesh {params.mesh!r} is not allowed; allowed: "
                            f"{', '.join(MESH_MODES)}")
     if not params.transfer_radius > 0:
-        from .errors import DiscradError
+        from ..errors import DiscradError
 
         raise DiscradError(f"--transfer-radius must be > 0 (voxel sizes), got "
                            f"{params.transfer_radius}")
@@ -142,10 +142,10 @@ def simple_point_mask(els, mode: str = "keep") -> np.ndarray:
     -------
     (n,) bool
     """
-    from .topology import MODES, remove_simple_points
+    from ..voxels.topology import MODES, remove_simple_points
 
     if mode not in MODES:
-        from .errors import DiscradError
+        from ..errors import DiscradError
 
         raise DiscradError(f"--simple-points {mode!r} is not allowed; allowed: "
                            f"{', '.join(MODES)}")
@@ -200,7 +200,7 @@ def write_ply(mesh: DisplayMesh, path) -> None:
     """Mitsuba's PLY writer: float positions, faces, ``vertex_Lin`` and ``vertex_color``."""
     import mitsuba as mi
 
-    from .binding import ATTR_L, ATTR_LIN, ATTR_LIN_BACK
+    from ..solution.binding import ATTR_L, ATTR_LIN, ATTR_LIN_BACK
 
     m = mi.Mesh(mesh.id, len(mesh.V), len(mesh.F), has_vertex_normals=False,
                 has_vertex_texcoords=False)

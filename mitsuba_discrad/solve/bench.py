@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..scene.model import load_scene
 from .pipeline import Params, solve_scene
-from .scene import load_scene
 
 DEFAULT_LADDER = ((48, 4.0), (64, 4.0), (96, 4.0), (128, 4.0), (64, 6.0), (96, 6.0))
 

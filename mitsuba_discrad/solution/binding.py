@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SolutionError
+from ..errors import SolutionError
 
 ATTR_LIN = "vertex_Lin"
 ATTR_LIN_BACK = "vertex_LinBack"
@@ -32,7 +32,7 @@ NEEDS_RADIANCE = ("diffuse", "plastic", "glossy", "other")
 
 def shape_files(sol_dir) -> dict[str, Path]:
     """``{shape_id: ply path}`` of a checked solution."""
-    from .solution import read_manifest
+    from .format import read_manifest
 
     manifest = read_manifest(sol_dir)
     d = Path(sol_dir)
@@ -68,7 +68,7 @@ def attach(mi_scene, sol_dir) -> list[str]:
     """
     import mitsuba as mi
 
-    from .scene import classify_bsdf
+    from ..scene.model import classify_bsdf
 
     files = shape_files(sol_dir)
     bound = []
@@ -110,9 +110,9 @@ def attach(mi_scene, sol_dir) -> list[str]:
 
 def _check_hash(mi_scene, sol_dir) -> None:
     """Refuse a scene whose geometry matches but whose materials or emitters differ."""
-    from .errors import SceneError
-    from .scene import load_scene
-    from .solution import read_manifest
+    from ..errors import SceneError
+    from ..scene.model import load_scene
+    from .format import read_manifest
 
     try:
         model = load_scene(mi_scene)
@@ -135,7 +135,7 @@ def substitute(scene_model, sol_dir) -> object:
     """
     import mitsuba as mi
 
-    from .solution import read_manifest
+    from .format import read_manifest
 
     read_manifest(sol_dir, scene=scene_model)
     files = shape_files(sol_dir)

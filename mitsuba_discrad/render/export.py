@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DiscradError
+from ..errors import DiscradError
 
 FORMATS = ("ply", "gltf")
 
@@ -23,8 +23,8 @@ def merged_mesh(sol_dir):
     ``emitting (n,) bool``."""
     import mitsuba as mi
 
-    from .binding import ATTR_L, shape_files
-    from .solution import read_manifest
+    from ..solution.binding import ATTR_L, shape_files
+    from ..solution.format import read_manifest
 
     manifest = read_manifest(sol_dir)
     emitting = set(manifest.get("statistics", {}).get("emitter_ids", []))
@@ -53,7 +53,7 @@ def export(sol_dir, out, fmt: str = "ply", exposure: float | None = None) -> dic
     """Write the merged, vertex-coloured mesh; returns a summary."""
     import trimesh
 
-    from .render import tonemap
+    from .images import tonemap
 
     if fmt not in FORMATS:
         raise DiscradError(f"--format {fmt!r} is not allowed; allowed: {', '.join(FORMATS)}")

@@ -1,0 +1,1 @@
+from .app import main  # noqa: F401
