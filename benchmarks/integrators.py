@@ -30,10 +30,11 @@ d. cornell-box-specular: the same reference; relMSE of the hybrid inside and out
    diffuse, not a miss) are reported apart.
 
 The solutions are solved once with default ``Params`` (R = 6; ``--resolution`` overrides the
-default voxel resolution; the published results use 96) and default display meshes (adaptive)
-into ``--solutions`` (``out/bench``, reused when their scene hash and
-parameters match).  Results: ``benchmarks/results/integrators.json`` and a table on stdout;
-images (EXR/PNG) beside the solutions.
+default voxel resolution; the published results use 96) and default display meshes (adaptive),
+rendered bound in memory and kept in ``--solutions`` (``out/bench``) as a cache between runs
+(read back when their scene hash and parameters match).  Results:
+``benchmarks/results/integrators.json`` and a table on stdout; images (EXR/PNG) beside the
+solutions.
 """
 
 from __future__ import annotations
@@ -53,12 +54,19 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 # importing the package chooses the variant and registers the integrators
-from mitsuba_discrad import load_scene
+from mitsuba_discrad import load_scene  # noqa: E402
 from mitsuba_discrad.display.meshes import MeshParams, display_meshes  # noqa: E402
 from mitsuba_discrad.errors import SolutionError  # noqa: E402
-from mitsuba_discrad.render.images import integrator_dict, make_sensor, render_image, write_images
+from mitsuba_discrad.files import write_json  # noqa: E402
+from mitsuba_discrad.render.images import (  # noqa: E402
+    integrator_dict,
+    make_sensor,
+    render_image,
+    write_images,
+)
 from mitsuba_discrad.solution import format as solution  # noqa: E402
 from mitsuba_discrad.solution.binding import substitute  # noqa: E402
+from mitsuba_discrad.solution.format import Solution  # noqa: E402
 from mitsuba_discrad.solve.pipeline import Params, solve_scene  # noqa: E402
 
 EPS = 0.01
@@ -88,7 +96,8 @@ def box3(img):
 
 
 def get_solution(name: str, root: Path, params: Params, mesh_params: MeshParams):
-    """(SceneModel, solution dir, solve summary); solved unless a matching one is there."""
+    """(SceneModel, Solution, solve summary): solved, and written to ``root / name`` (the cache
+    between runs), unless a matching solution is there (then read back from it)."""
     model = load_scene(name)
     out = root / name
     try:
@@ -97,9 +106,9 @@ def get_solution(name: str, root: Path, params: Params, mesh_params: MeshParams)
                 manifest["mesh_params"] == json.loads(json.dumps(asdict(mesh_params))):
             log(f"[{name}] reusing the solution in {out}")
             st = manifest["statistics"]
-            return model, out, {"reused": True, "elements": st["elements"],
-                                "directions": st["directions"], "seconds": st["seconds"],
-                                "resolution": st["resolution"]}
+            return model, Solution.read(out, scene=model), {
+                "reused": True, "elements": st["elements"], "directions": st["directions"],
+                "seconds": st["seconds"], "resolution": st["resolution"]}
     except SolutionError:
         pass
     log(f"[{name}] solving (default Params: resolution {params.resolution}, R "
@@ -107,24 +116,25 @@ def get_solution(name: str, root: Path, params: Params, mesh_params: MeshParams)
     t0 = time.perf_counter()
     result = solve_scene(model, params)
     meshes = display_meshes(result, mesh_params)
-    solution.write(result, out, meshes, mesh_params)
+    sol = Solution.from_result(result, meshes, mesh_params)
+    sol.write(out)  # the cache; the renders bind ``sol`` in memory
     s = result.summary()
     log(f"[{name}] solved in {time.perf_counter() - t0:.1f}s: {s['elements']} elements, "
         f"{s['directions']} directions")
-    return model, out, {"reused": False, "elements": s["elements"],
+    return model, sol, {"reused": False, "elements": s["elements"],
                         "directions": s["directions"], "seconds": s["seconds"],
                         "resolution": s["resolution"],
                         "display_faces": int(sum(len(m.F) for m in meshes))}
 
 
 class Renderer:
-    """Renders of one solved scene: the hybrid/preview on the substituted scene, ``path`` on the
-    scene's own geometry (or on the substituted one)."""
+    """Renders of one solved scene: the hybrid/preview on the substituted scene (the solution
+    bound in memory), ``path`` on the scene's own geometry (or on the substituted one)."""
 
-    def __init__(self, model, sol_dir):
+    def __init__(self, model, sol):
         self.model = model
         self.orig = model.mi_scene
-        self.sub = substitute(model, sol_dir)
+        self.sub = substitute(model, sol)
         self._warm: set = set()
 
     def render(self, kind, spp, res, seed=0, on_display_meshes=False):
@@ -172,7 +182,9 @@ class Renderer:
         return acc / n, time.perf_counter() - t0, n * chunk
 
 
-def main(argv=None):
+def parse_args(argv=None):
+    """The command line, with ``--quick``'s sizes applied; returns ``(args, params,
+    mesh_params)``."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="Small smoke run.")
     ap.add_argument("--res", type=int, default=256, help="Side of the equal-spp images.")
@@ -199,6 +211,11 @@ def main(argv=None):
             a.out = str(ROOT / "out" / "bench-quick" / "integrators.json")
         if a.solutions == str(ROOT / "out" / "bench"):
             a.solutions = str(ROOT / "out" / "bench-quick")
+    return a, params, mesh_params
+
+
+def main(argv=None):
+    a, params, mesh_params = parse_args(argv)
     sol_root = Path(a.solutions)
     img_dir = sol_root / "images"
     img_dir.mkdir(parents=True, exist_ok=True)
@@ -220,14 +237,34 @@ def main(argv=None):
     model, sol, info = get_solution("cornell-box", sol_root, params, mesh_params)
     out["solutions"]["cornell-box"] = info
     R = Renderer(model, sol)
-    res = (a.res, a.res)
-
     log("(a) hybrid vs path at equal spp ...")
+    out["equal_spp"] = equal_spp(R, (a.res, a.res), a.repeats)
+    log("(b) preview frames ...")
+    out["preview"] = preview(R, (a.preview_res, a.preview_res), a.preview_frames, a.repeats)
+    log(f"(c) path reference {a.ref_spp} spp at {a.ref_res}x{a.ref_res} ...")
+    rres = (a.ref_res, a.ref_res)
+    out.update(against_reference(R, a.ref_spp, rres, img_dir, a.reuse_reference))
+
+    # ---------------------------------------------------------------- specular
+    log("(d) cornell-box-specular ...")
+    smodel, ssol, sinfo = get_solution("cornell-box-specular", sol_root, params, mesh_params)
+    out["solutions"]["cornell-box-specular"] = sinfo
+    out["specular"] = specular(Renderer(smodel, ssol), a.ref_spp, rres, img_dir,
+                               a.reuse_reference)
+    out["seconds_total"] = time.perf_counter() - t_start
+    write_json(out, a.out)
+    print_table(out)
+    log(f"written {a.out}; images in {img_dir}")
+    return out
+
+
+def equal_spp(R: Renderer, res, repeats: int) -> list[dict]:
+    """(a) the hybrid and ``path`` at 16 and 64 spp: seconds and speed ratios."""
     rows = []
     for spp in (16, 64):
-        _, th, th_all = R.timed("discrad", spp, res, a.repeats)
-        _, tp, tp_all = R.timed("path", spp, res, a.repeats)
-        _, tpd, _ = R.timed("path", spp, res, a.repeats, on_display_meshes=True)
+        _, th, th_all = R.timed("discrad", spp, res, repeats)
+        _, tp, tp_all = R.timed("path", spp, res, repeats)
+        _, tpd, _ = R.timed("path", spp, res, repeats, on_display_meshes=True)
         rows.append({"spp": spp, "res": list(res), "hybrid_s": th, "path_s": tp,
                      "path_on_display_meshes_s": tpd, "speed_ratio": tp / th,
                      "speed_ratio_same_meshes": tpd / th, "hybrid_s_all": th_all,
@@ -236,28 +273,30 @@ def main(argv=None):
                      "ns_per_sample": {"hybrid": 1e9 * min(th_all) / (res[0] * res[1] * spp),
                                        "path": 1e9 * min(tp_all) / (res[0] * res[1] * spp)}})
         log(f"    {spp} spp: hybrid {th:.3f}s, path {tp:.3f}s ({tpd:.3f}s on the display "
-            f"meshes): path / hybrid {tp / th:.2f} (best of {a.repeats}: "
+            f"meshes): path / hybrid {tp / th:.2f} (best of {repeats}: "
             f"{min(tp_all) / min(th_all):.2f})")
-    out["equal_spp"] = rows
+    return rows
 
-    log("(b) preview frames ...")
+
+def preview(R: Renderer, pres, frames: int, repeats: int) -> list[dict]:
+    """(b) milliseconds per preview frame at 1 and 4 spp (and the hybrid's, for scale)."""
     prev = []
-    pres = (a.preview_res, a.preview_res)
     for spp in (1, 4):
-        _, tmed, tall = R.timed("preview", spp, pres, a.preview_frames)
-        _, thyb, _ = R.timed("discrad", spp, pres, a.repeats)
+        _, tmed, tall = R.timed("preview", spp, pres, frames)
+        _, thyb, _ = R.timed("discrad", spp, pres, repeats)
         prev.append({"spp": spp, "res": list(pres), "ms_median": 1e3 * tmed,
                      "ms_mean": 1e3 * float(np.mean(tall)), "ms_min": 1e3 * float(np.min(tall)),
                      "hybrid_ms_median": 1e3 * thyb})
         log(f"    {spp} spp: preview {1e3 * tmed:.1f} ms/frame (hybrid {1e3 * thyb:.1f} ms)")
-    out["preview"] = prev
+    return prev
 
-    log(f"(c) path reference {a.ref_spp} spp at {a.ref_res}x{a.ref_res} ...")
-    rres = (a.ref_res, a.ref_res)
-    ref, tref, nref = R.cached_reference("cornell-box", a.ref_spp, rres, img_dir,
-                                         a.reuse_reference)
+
+def against_reference(R: Renderer, ref_spp: int, rres, img_dir: Path, reuse: bool) -> dict:
+    """(c) the Cornell box's path reference; relMSE of every renderer against it, and the
+    hybrid's brightness: ``{"reference", "relmse", "brightness"}``."""
+    ref, tref, nref = R.cached_reference("cornell-box", ref_spp, rres, img_dir, reuse)
     write_images(ref.astype(np.float32), img_dir / "cbox-path-ref.exr")
-    out["reference"] = {"scene": "cornell-box", "res": list(rres), "spp": nref, "seconds": tref}
+    reference = {"scene": "cornell-box", "res": list(rres), "spp": nref, "seconds": tref}
     table = []
     imgs = {}
     for kind, spp in (("discrad", 16), ("discrad", 64), ("discrad", 256), ("preview", 4),
@@ -269,23 +308,22 @@ def main(argv=None):
     write_images(imgs[("discrad", 64)], img_dir / "cbox-hybrid-64.exr")
     write_images(imgs[("path", 64)], img_dir / "cbox-path-64.exr")
     # the reference's own noise, as an estimate of its share in the numbers above
-    noisy, _, _ = R.reference(max(a.ref_spp // 16, 1), rres, seed0=7_000_001)
-    out["reference"]["relmse_of_ref_spp_over_16_vs_ref"] = relmse(noisy, ref)
-    out["relmse"] = table
+    noisy, _, _ = R.reference(max(ref_spp // 16, 1), rres, seed0=7_000_001)
+    reference["relmse_of_ref_spp_over_16_vs_ref"] = relmse(noisy, ref)
     hm = imgs[("discrad", 64)].reshape(-1, 3).mean(0)
     rm = ref.reshape(-1, 3).mean(0)
-    out["brightness"] = {"hybrid_64spp_mean": hm.tolist(), "reference_mean": rm.tolist(),
-                         "ratio_rgb": (hm / rm).tolist(),
-                         "ratio_luminance": float(hm @ LUMA / (rm @ LUMA))}
     log(f"    brightness hybrid / reference: {float(hm @ LUMA / (rm @ LUMA)):.4f}")
+    return {"reference": reference, "relmse": table,
+            "brightness": {"hybrid_64spp_mean": hm.tolist(), "reference_mean": rm.tolist(),
+                           "ratio_rgb": (hm / rm).tolist(),
+                           "ratio_luminance": float(hm @ LUMA / (rm @ LUMA))}}
 
-    # ---------------------------------------------------------------- specular
-    log("(d) cornell-box-specular ...")
-    smodel, ssol, sinfo = get_solution("cornell-box-specular", sol_root, params, mesh_params)
-    out["solutions"]["cornell-box-specular"] = sinfo
-    S = Renderer(smodel, ssol)
-    sref, tsref, nsref = S.cached_reference("cornell-box-specular", a.ref_spp, rres, img_dir,
-                                            a.reuse_reference)
+
+def specular(S: Renderer, ref_spp: int, rres, img_dir: Path, reuse: bool) -> dict:
+    """(d) cornell-box-specular: the hybrid against the reference inside and outside the
+    caustic mask (see the module docstring)."""
+    sref, tsref, nsref = S.cached_reference("cornell-box-specular", ref_spp, rres, img_dir,
+                                            reuse)
     hyb, _, _ = S.timed("discrad", 64, rres, 1)
     prv, _, _ = S.timed("preview", 4, rres, 1)
     pth, _, _ = S.timed("path", 64, rres, 1)
@@ -312,7 +350,7 @@ def main(argv=None):
                 "hybrid_relmse": relmse(hyb, sref, m), "path64_relmse": relmse(pth, sref, m),
                 "hybrid_mean_ratio": float((hyb[m] @ LUMA).mean() / (sref[m] @ LUMA).mean())}
 
-    out["specular"] = {
+    return {
         "reference": {"res": list(rres), "spp": nsref, "seconds": tsref},
         "mask_definition": "diffuse = preview > 0 (the spheres are 0); caustic = diffuse & "
                            "box3(ref) - box3(hybrid) > 0.3 box3(ref) in luminance; spheres = "
@@ -323,12 +361,6 @@ def main(argv=None):
         "caustic": region(caustic), "diffuse_outside_caustic": region(rest),
         "spheres": region(spheres),
     }
-    out["seconds_total"] = time.perf_counter() - t_start
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(json.dumps(out, indent=1))
-    print_table(out)
-    log(f"written {a.out}; images in {img_dir}")
-    return out
 
 
 def print_table(o):

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import drjit as dr
 import mitsuba as mi
-from mitsuba_discrad.integrators.discrad import (
+from mitsuba_discrad.integrators.common import (
     SolutionIntegrator,
     facet_mask,
     incident,

@@ -1,8 +1,9 @@
 """The ``discrad`` command line: doctor, scene-info, the error contract (exit 2, one
-``error: ...`` line on stderr, no traceback) and the stubs of commands not built yet."""
+``error: ...`` line on stderr, no traceback) and library parameters named by their flags."""
 
 import json
 import math
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +12,9 @@ import pytest
 from click.testing import CliRunner
 
 import mitsuba_discrad
-from mitsuba_discrad.cli.app import main
+from mitsuba_discrad.cli import main
+from mitsuba_discrad.cli.app import DiscradGroup, flag
+from mitsuba_discrad.errors import DiscradError, ParameterError
 
 CBOX_IDS = ["floor", "ceiling", "back", "red-wall", "green-wall", "short-block", "tall-block",
             "light"]
@@ -47,11 +50,16 @@ def assert_user_error(result, *fragments):
 # doctor
 
 
+COMMANDS = ["bench", "compare", "demo", "doctor", "export", "flythrough", "reference", "render",
+            "report", "scene-info", "solve"]
+
+
 def test_help_lists_commands():
     r = invoke("--help")
     assert r.exit_code == 0
-    for name in ("doctor", "scene-info", "solve"):
-        assert name in r.stdout
+    lines = r.stdout.split("Commands:")[1].splitlines()
+    assert [line.split()[0] for line in lines if line.startswith("  ")] == COMMANDS
+    assert sorted(main.commands) == COMMANDS
 
 
 def test_version():
@@ -205,19 +213,51 @@ def test_bad_option_is_a_usage_error():
     assert r.exit_code == 2 and "Traceback" not in r.output
 
 
-def _stubs():
-    return sorted(name for name, cmd in main.commands.items()
-                  if (cmd.help or "").startswith("(not implemented yet)"))
+# --------------------------------------------------------------------------------------------
+# library errors name parameters; the CLI names its flags
 
 
-def test_commands_not_built_yet():
-    stubs = _stubs()
-    if not stubs:
-        pytest.skip("every command is implemented")
-    assert "doctor" not in stubs and "scene-info" not in stubs
-    for name in stubs:
-        r = invoke(name, "cornell-box", "--some-option", "1")
-        assert_user_error(r, f"'discrad {name}' is not implemented yet")
+def test_parameter_error_names_the_parameter():
+    ex = ParameterError("transfer_radius", -1, "must be > 0 (voxel sizes), got -1")
+    assert isinstance(ex, DiscradError)
+    assert (ex.param, ex.value) == ("transfer_radius", -1)
+    assert str(ex) == "transfer_radius must be > 0 (voxel sizes), got -1"
+    assert ex.message(flag) == "--transfer-radius must be > 0 (voxel sizes), got -1"
+    # several parameters, braces in a value left alone
+    ex = ParameterError("max_memory", 1, template="{{x}}: lower {resolution} or raise {max_memory}")
+    assert str(ex) == "{x}: lower resolution or raise max_memory"
+    assert ex.message(flag) == "{x}: lower --resolution or raise --max-memory"
+    back = pickle.loads(pickle.dumps(ex))  # Dask workers send errors back pickled
+    assert type(back) is ParameterError and str(back) == str(ex) and back.param == "max_memory"
+    with pytest.raises(TypeError):
+        ParameterError("x", 1)
+
+
+def test_flags_of_parameters():
+    assert flag("transfer_radius") == "--transfer-radius" and flag("res") == "--res"
+    assert flag("fmt") == "--format" and flag("out_exr") == "-o"
+    assert flag("kind") == "--integrator"
+
+
+def test_parameter_error_becomes_one_error_line_with_the_flag():
+    group = DiscradGroup()
+
+    @group.command()
+    def boom():
+        raise ParameterError("out_exr", "x.png", "must name an .exr file, got x.png")
+
+    assert_user_error(CliRunner().invoke(group, ["boom"]), "error: -o must name an .exr file, "
+                      "got x.png")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--res", "0x0"], "error: --res '0x0' is out of range"),
+    (["--res", "abc"], "error: --res expects WxH (e.g. 256x256), got 'abc'"),
+])
+def test_library_error_names_the_flag(tmp_path, args, message):
+    r = invoke("render", "cornell-box", "--solution", str(tmp_path), "-o",
+               str(tmp_path / "x.exr"), *args)
+    assert assert_user_error(r) == message
 
 
 # --------------------------------------------------------------------------------------------

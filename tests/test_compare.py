@@ -114,26 +114,32 @@ def test_aggregate_equal_time_and_equal_error():
     assert agg["pareto"]["discrad"] == ["discrad-a", "discrad-b"]
 
 
-def test_crease_vertices_split_a_cube_not_a_plane():
-    from mitsuba_discrad.compare.methods import crease_vertices
+def test_crease_split_of_a_cube_not_of_a_plane():
+    """The display's crease classes, and the bake's vertices (the same split, in the bake's
+    order: by vertex, then first corner; each copy's normal the mean of its faces')."""
+    from mitsuba_discrad.compare.methods import bake_vertices
     from mitsuba_discrad.display.subdivide import uniform_subdivide
+    from mitsuba_discrad.display.transfer import crease_classes
 
     V = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
     F = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
     N = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
     N /= np.linalg.norm(N, axis=1, keepdims=True)
-    V2, F2, N2 = crease_vertices(V, F, N)
+    cls_v, cls_n, inv = crease_classes(V, F)
+    assert len(cls_v) == 24 and np.allclose(cls_n[inv], np.repeat(N, 3, axis=0))
+    V2, F2, N2 = bake_vertices(V, F)
     assert len(V2) == 24 and np.allclose(np.linalg.norm(N2, axis=1), 1)
-    assert np.allclose(V2[F2], V[F])
+    assert np.allclose(V2[F2], V[F]) and np.allclose(N2[F2.ravel()], np.repeat(N, 3, axis=0))
+    assert np.all(np.diff(V2 @ [4, 2, 1]) >= 0)  # by vertex (the cube's index 4x + 2y + z)
     Vp, Fp = uniform_subdivide(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]),
                                np.array([[0, 1, 2]]), 0.3)[:2]
-    Np = np.tile([0, 0, 1.0], (len(Fp), 1))
-    assert len(crease_vertices(Vp, Fp, Np)[0]) == len(np.unique(Fp))
+    assert len(crease_classes(Vp, Fp)[0]) == len(np.unique(Fp))
+    assert len(bake_vertices(Vp, Fp)[0]) == len(np.unique(Fp))
 
 
 def test_crease_mask_marks_normal_discontinuities():
-    from mitsuba_discrad.compare.stability import crease_mask
+    from mitsuba_discrad.compare.stability.corners import crease_mask
 
     n = np.zeros((6, 8, 3))
     n[:, :4, 0] = 1
@@ -143,7 +149,7 @@ def test_crease_mask_marks_normal_discontinuities():
 
 
 def test_verdicts_come_from_the_numbers():
-    from mitsuba_discrad.compare.stability import verdict_thin_wall
+    from mitsuba_discrad.compare.stability.thin_wall import verdict_thin_wall
 
     row = {"thickness_voxels": 1, "dark_max_radiance": 0.0, "lit_mean_radiance": 0.5,
            "dark_view_max": 0.0}
@@ -158,20 +164,28 @@ def test_verdicts_come_from_the_numbers():
 # references, runs, sweeps
 
 
-def test_reference_is_cached(cache):
+def test_reference_is_cached(cache, monkeypatch):
     from mitsuba_discrad import load_scene
+    from mitsuba_discrad.render import images
 
+    renders = []
+    render_image = images.render_image
+
+    def counted(*args, **kw):
+        renders.append(1)
+        return render_image(*args, **kw)
+
+    monkeypatch.setattr(images, "render_image", counted)
     model = load_scene("cornell-box")
-    n0 = REF.RENDER_COUNT
     a = REF.reference_image(model, 8, (12, 10), passes=4)
-    assert not a["cached"] and REF.RENDER_COUNT == n0 + 4
+    assert not a["cached"] and len(renders) == 4
     assert a["image"].shape == (10, 12, 3) and a["variance"].shape == (10, 12, 3)
     assert (a["variance"] >= 0).all() and a["variance"].max() > 0
     b = REF.reference_image(model, 8, (12, 10), passes=4)
-    assert b["cached"] and REF.RENDER_COUNT == n0 + 4  # nothing rendered the second time
+    assert b["cached"] and len(renders) == 4  # nothing rendered the second time
     assert np.array_equal(a["image"], b["image"])
     c = REF.reference_image(model, 8, (12, 12), passes=4)  # another resolution: another key
-    assert not c["cached"] and REF.RENDER_COUNT == n0 + 8
+    assert not c["cached"] and len(renders) == 8
     assert len(list((cache / "references").glob("*.json"))) == 2
 
 
@@ -203,6 +217,11 @@ def test_sweep_on_a_two_worker_local_cluster(tmp_path, cache):
 
 
 def test_every_method_runs_in_process(tmp_path, cache):
+    """Each method's brightness against a 16 spp reference (its mean has 5% noise).  Measured
+    with the test's seeds 0, 1, 2: discrad 1.014, bake 0.812, ptracer 1.005; over 16 other
+    render seeds discrad 1.01 +- 0.21, bake 0.98 +- 0.22 (2 spp on 16x16: direct light is
+    noisy), ptracer 1.02 +- 0.022.  Allowed: 3x that spread (in discrad and bake it catches a
+    factor 2 too bright and a factor pi either way; in ptracer a 7% error)."""
     from mitsuba_discrad.compare.methods import run_task
 
     ref = _tiny_reference(tmp_path)
@@ -210,16 +229,70 @@ def test_every_method_runs_in_process(tmp_path, cache):
               "mesh": "uniform", "max_edge": 4.0},
              {"method": "bake", "samples": 2, "mesh_resolution": 6, "spp": 2},
              {"method": "ptracer", "spp": 2}]
+    allowed = [0.65, 0.65, 0.07]  # |brightness ratio - 1|
     for i, spec in enumerate(specs):
         rec = run_task({"name": f"run-{i}", "scene": "cornell-box", "res": [16, 16],
                         "spec": spec, "seed": i, "warm_up": False,
                         "reference": {"exr": ref["exr"], "var": ref["var"]},
                         "out_dir": str(tmp_path / "runs")})
         assert rec["time"] == pytest.approx(rec["seconds"]["total"])
-        assert 0.2 < rec["metrics"]["brightness_ratio"] < 5
+        assert abs(rec["metrics"]["brightness_ratio"] - 1) < allowed[i], (spec, rec["metrics"])
         assert json.loads((tmp_path / "runs" / f"run-{i}.json").read_text())["name"] == \
             f"run-{i}"
     assert rec["spec"]["method"] == "ptracer"
+
+
+def test_spec_solve_and_mesh_parameters_reach_the_solve(monkeypatch):
+    """Every field of Params and MeshParams is settable in a comparison spec."""
+    import dataclasses
+
+    from mitsuba_discrad.compare import methods
+    from mitsuba_discrad.display import meshes
+    from mitsuba_discrad.solve import pipeline
+
+    assert {f.name for f in dataclasses.fields(pipeline.Params)} == set(methods.SOLVE_KEYS)
+    assert {f.name for f in dataclasses.fields(meshes.MeshParams)} == set(methods.MESH_KEYS)
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def solve_scene(model, params):
+        seen["params"] = params
+        raise Stop
+
+    monkeypatch.setattr(pipeline, "solve_scene", solve_scene)
+    spec = {"method": "discrad", "resolution": 10, "footprint": 0, "line_spacing": 0.5,
+            "seed": 3, "max_memory": 1 << 30, "transport": "sphere", "spp": 2}
+    with pytest.raises(Stop):
+        methods.solve_discrad(None, spec)
+    p = seen["params"]
+    assert (p.footprint, p.line_spacing, p.seed, p.max_memory) == (0, 0.5, 3, 1 << 30)
+    assert p.method == "sphere" and p.resolution == 10
+
+
+def test_in_process_comparison_writes_no_ply(tmp_path, cache, monkeypatch):
+    """discrad's and the bake's meshes are bound in memory: no PLY file is written."""
+    import tempfile
+
+    from mitsuba_discrad.solution import format as solution_format
+
+    def no_ply(*args, **kw):
+        raise AssertionError("a PLY file was written")
+
+    monkeypatch.setattr(solution_format, "write_ply", no_ply)
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))  # temporary files: here
+    out = tmp_path / "cmp"
+    r = CliRunner().invoke(main, [
+        "compare", "cornell-box", "--res", "12x12", "--ref-spp", "4", "--discrad", "8x2u",
+        "--discrad-spp", "1", "--path-spp", "1,2", "--bake-samples", "1",
+        "--bake-mesh-resolution", "4", "--methods", "discrad,path,bake", "--workers", "0",
+        "--no-plots", "-o", str(out), "--json", "--quiet"])
+    assert r.exit_code == 0, r.output
+    names = {x["name"] for x in json.loads(r.stdout)["runs"]}
+    assert {"discrad-r8-R2-uniform", "bake-00001"} <= names
+    assert not list(tmp_path.rglob("*.ply"))
 
 
 def test_cli_reference_writes_and_caches(tmp_path, cache):

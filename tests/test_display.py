@@ -80,11 +80,30 @@ def test_solution_has_mitsuba_readable_plys(solved, mi):
 
 @pytest.mark.parametrize("mode", ["remove-hidden", "remove-all"])
 def test_simple_point_modes(solved, mode):
+    """Both modes remove some voxels (measured at resolution 24: remove-hidden 596 of 4095
+    elements, remove-all 949), whole voxels at a time; remove-hidden only hidden ones."""
+    from mitsuba_discrad.voxels.topology import visible
+
     r, _, _ = solved
-    keep = simple_point_mask(r.elements, mode)
-    assert keep.dtype == bool and len(keep) == len(r.elements)
-    assert keep.sum() < len(keep) or mode == "remove-hidden"
-    assert simple_point_mask(r.elements, "keep").all()
+    els = r.elements
+    keep = simple_point_mask(els, mode)
+    assert keep.dtype == bool and len(keep) == len(els)
+    assert 0 < (~keep).sum() < len(keep) / 2
+    keys, inv = np.unique(els.key, return_inverse=True)
+    inv = inv.ravel()
+    kept_voxel = np.bincount(inv, keep, minlength=len(keys))
+    count = np.bincount(inv, minlength=len(keys))
+    assert np.all((kept_voxel == 0) | (kept_voxel == count))  # a voxel is kept or removed whole
+    if mode == "remove-hidden":
+        assert (~keep).sum() < (~simple_point_mask(els, "remove-all")).sum()
+        # the voxel normal simple_point_mask uses: area-weighted mean, undefined if they cancel
+        n = np.stack([np.bincount(inv, els.area * els.n[:, c], minlength=len(keys))
+                      for c in range(3)], 1) / np.bincount(inv, els.area)[:, None]
+        n[np.linalg.norm(n, axis=1) < 0.5] = 0.0
+        vis, undefined = visible(els.grid.unkey(keys), n, return_undefined=True)
+        removed = kept_voxel == 0
+        assert removed.any() and not np.any(removed & (vis | undefined))
+    assert simple_point_mask(els, "keep").all()
 
 
 def test_export_ply_and_gltf(solved, tmp_path):

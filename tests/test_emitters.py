@@ -68,7 +68,7 @@ def test_unsupported_emitter_is_named():
 def test_point_light_needs_shooting():
     scene = load_scene({"type": "scene", "floor": _plane(),
                         "lamp": {"type": "point", "position": [0, 0, 1]}})
-    with pytest.raises(DiscradError, match="--direct shoot"):
+    with pytest.raises(DiscradError, match="need direct shoot"):
         solve_scene(scene, Params(resolution=8, sphere_radius=2, direct="discrete"))
 
 
@@ -88,7 +88,7 @@ def test_direct_light_error_is_smooth_across_elements():
                                              "radiance": {"type": "rgb", "value": Le}}}})
     els = voxelize(scene, 32)
     m = (els.shape == els.shape_ids.index("floor")) & (els.side == 0)
-    H = direct_incident(scene.mi_scene, els, 16, shapes=[s._mi_shape for s in scene.shapes])
+    H = direct_incident(scene.mi_scene, els, 16, shapes=[s.mi_shape for s in scene.shapes])
     p = els.p[m]
     exact = Le * a**2 * h / np.sqrt(p[:, 0] ** 2 + p[:, 1] ** 2 + (h - p[:, 2]) ** 2) ** 3
     e = H[m, 0] / exact - 1

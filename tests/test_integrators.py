@@ -167,13 +167,14 @@ def _attached_cbox(mi, sol, res=32, spp=16):
 
 def test_attach_original_meshes_cornell_box(mi, cbox_original):
     """mesh="original" keeps the scene's own vertices: the Cornell box's XML meshes take the
-    solution, blocks included, and render."""
+    solution, blocks included, and render as the substituted scene does (same seed: measured
+    difference of the means 0.0; another seed moves them 0.4-5%): within 1%, as its sibling."""
     model, sol = cbox_original
     scene, bound = _attached_cbox(mi, sol)
     assert set(bound) == {s.id for s in model.shapes}
     img = np.array(mi.render(scene, integrator=mi.load_dict({"type": "discrad"})))
     ref = render_solution(model, sol, "discrad", 16, (32, 32))["image"]
-    assert img.min() >= 0 and abs(img.mean() / ref.mean() - 1) < 0.15
+    assert img.min() >= 0 and abs(img.mean() / ref.mean() - 1) < 0.01, (img.mean(), ref.mean())
 
 
 # (convex OBJ quads keep Mitsuba's own fan triangles, so the XML scene and the solution
@@ -212,7 +213,7 @@ def test_specular_shapes_keep_their_geometry(mi, specular, tmp_path):
     model, sol = specular
     kinds = {s.id(): s.class_name() for s in binding.substitute(model, sol).shapes()}
     assert kinds["mirror-sphere"] == kinds["glass-sphere"] == "Sphere"
-    assert kinds["floor"] == "PLYMesh"
+    assert kinds["floor"] == "Mesh"  # the display mesh, built in memory
     smodel, osol = _solve("cornell-box-specular", tmp_path / "orig", 16,
                           MeshParams(mesh="original"))
     path = resolve_scene("cornell-box-specular")
@@ -299,12 +300,13 @@ def test_facet_width_parameter(mi, furnace):
 def test_preview_equals_hybrid_on_diffuse_scene(cbox):
     """On a purely diffuse scene the hybrid's diffuse weight is rho exactly, as the preview's:
     only pixel sampling could differ, and with the same spp and seed it does not (measured mean
-    absolute difference 0.0)."""
+    absolute difference 0.0, the images bit-identical; the preview with another seed differs by
+    7%).  Allowed: float32 rounding, 1e-5 of the mean."""
     model, sol = cbox
     h = render_solution(model, sol, "discrad", 16, (48, 48))["image"]
     p = render_solution(model, sol, "preview", 16, (48, 48))["image"]
     rel = np.abs(h - p).mean() / p.mean()
-    assert rel < 0.02, rel
+    assert rel < 1e-5, rel
 
 
 def test_hybrid_brightness_matches_path(cbox):
@@ -385,7 +387,7 @@ def test_orbit_poses():
     spin = FT.orbit_poses(FT.look_at(c, c + [0, 0, 1], [0, 1, 0]), c, 4)
     np.testing.assert_allclose(spin[1][:3, 3], c)
     np.testing.assert_allclose(spin[1][:3, 2], [1.0, 0.0, 0.0], atol=1e-12)
-    with pytest.raises(mitsuba_discrad.DiscradError, match="--frames must be >= 1"):
+    with pytest.raises(mitsuba_discrad.DiscradError, match="^frames must be >= 1"):
         FT.orbit_poses(M, c, 0)
 
 

@@ -79,7 +79,11 @@ def test_search_collapses_symlinks_and_sorts(tmp_path):
 
 
 def test_package_picked_a_jit_variant(mi):
-    assert mi.variant() in ("llvm_ad_rgb", "cuda_ad_rgb")
+    """The variant is the package's choice (no test module sets one): import sets it."""
+    import mitsuba_discrad
+
+    assert mi.variant() is not None and mi.variant() == mitsuba_discrad.backend.variant
+    assert mi.variant().startswith(("llvm_", "cuda_"))
 
 
 def test_cli_without_backend_is_one_clear_error():

@@ -349,16 +349,19 @@ def test_xml_without_ids_gets_generated_ids(tmp_path):
 
 def test_optimize_false_keeps_meshes_apart(mi, tmp_path):
     a, b = _quad_obj(tmp_path / "a.obj"), _quad_obj(tmp_path / "b.obj", z=1.0)
+    c = _quad_obj(tmp_path / "c.obj", z=2.0)
+    ref = {"type": "ref", "id": "mat"}
     d = {"type": "scene", "mat": {"type": "diffuse"},
-         "a": {"type": "obj", "filename": a, "bsdf": {"type": "ref", "id": "mat"}},
-         "b": {"type": "obj", "filename": b, "bsdf": {"type": "ref", "id": "mat"},
-               "emitter": {"type": "area"}}}
-    merged = mi.load_dict(d)  # Mitsuba's default optimize=True merges them
+         "a": {"type": "obj", "filename": a, "bsdf": ref},
+         "b": {"type": "obj", "filename": b, "bsdf": ref},
+         "c": {"type": "obj", "filename": c, "bsdf": ref, "emitter": {"type": "area"}}}
+    # Mitsuba's default optimize=True merges the two plain meshes with the same BSDF (a + b);
+    # the emitter stays apart.  So the 3 shapes below are there only because of optimize=False.
+    assert len(mi.load_dict(d).shapes()) == 2
     m = load_scene(d)
-    assert len(m.shapes) == 2 and [s.id for s in m.shapes] == ["a", "b"]
-    assert len(merged.shapes()) <= 2
-    assert [s.area for s in m.shapes] == pytest.approx([1.0, 1.0])
-    assert [s.emitting for s in m.shapes] == [False, True]
+    assert [s.id for s in m.shapes] == ["a", "b", "c"]
+    assert [s.area for s in m.shapes] == pytest.approx([1.0, 1.0, 1.0])
+    assert [s.emitting for s in m.shapes] == [False, False, True]
 
 
 def test_mitsuba_scene_object_is_accepted(mi):

@@ -8,8 +8,6 @@ import mitsuba as mi
 import numpy as np
 import pytest
 
-mi.set_variant("llvm_ad_rgb")
-
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 
 # Cornell box (published data, m^2; blocks include the added bottom face)

@@ -118,7 +118,7 @@ def test_thin_wall_does_not_leak(thickness):
 
 def test_cornell_box_matches_path_tracer():
     """Per-shape mean radiance within 3% of Mitsuba's path tracer (0.3-0.6% standard error)."""
-    from mitsuba_discrad.compare.shape_reference import shape_radiance
+    from mitsuba_discrad.compare.references import shape_radiance
 
     r = solve_scene("cornell-box", Params(resolution=48))
     ref = shape_radiance(r.scene.mi_scene, 1 << 18)
@@ -158,7 +158,7 @@ def test_shape_radiance_keeps_an_emitters_own_radiance():
     """The room's lamp (a horizontal disc emitting 150, 125, 95 downwards) seen from just in
     front: its emission plus a little reflected light.  Looking exactly along its normal,
     Mitsuba's coherent first hit missed 97% of the rays and the lamp came out at 5.7."""
-    from mitsuba_discrad.compare.shape_reference import shape_radiance
+    from mitsuba_discrad.compare.references import shape_radiance
 
     ref = shape_radiance(load_scene("room").mi_scene, 1 << 14)
     L = ref["lamp"]["mean"]

@@ -1,5 +1,5 @@
-"""``discrad reference``, ``compare`` and ``report``: the comparison commands (registered on
-:data:`mitsuba_discrad.cli.main`; the work is done by :mod:`mitsuba_discrad.compare`)."""
+"""``discrad reference``, ``compare`` and ``report``: the comparison commands (the work is done
+by :mod:`mitsuba_discrad.compare`)."""
 
 from __future__ import annotations
 
@@ -8,13 +8,10 @@ from pathlib import Path
 
 import click
 
-from .app import Progress, UserError, _emit, _lib, main, parse_defines, scene_params
-
-
-def _res(res):
-    from ..render.images import parse_res
-
-    return parse_res(res)
+from ..compare.presets import METHOD_CHOICES, PRESETS, build_specs
+from ..render.images import parse_res
+from .app import Progress, UserError, emit
+from .options import json_option, parse_defines, scene_params
 
 
 def _scene_res(model, res):
@@ -63,7 +60,7 @@ def _discrad_ladder(text):
     return out
 
 
-@main.command()
+@click.command("reference")
 @click.argument("scene")
 @click.option("--spp", type=int, default=4096, show_default=True)
 @click.option("--res", default=None, metavar="WxH", help="Image size (default: the scene's).")
@@ -74,13 +71,13 @@ def _discrad_ladder(text):
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
               help="REF.exr (mean); REF.var.exr (variance of the mean) and REF.png beside it.")
 @scene_params
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@json_option
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def reference(scene, spp, res, passes, seed, no_cache, out, defines, as_json, quiet):
     """Path-traced reference image of SCENE (Mitsuba `path`, unbounded depth), cached."""
-    lib = _lib()
     from ..compare import metrics as M
     from ..compare.references import cache_dir, default_passes, reference_image, write_reference
+    from ..scene.model import load_scene
 
     if spp < 1:
         raise UserError(f"--spp must be >= 1, got {spp}")
@@ -89,8 +86,8 @@ def reference(scene, spp, res, passes, seed, no_cache, out, defines, as_json, qu
     passes = passes or default_passes(spp)
     if passes < 1 or spp % passes:
         raise UserError(f"--passes must divide --spp ({spp}), got {passes}")
-    model = lib.load_scene(scene, **parse_defines(defines))
-    wh = _scene_res(model, _res(res))
+    model = load_scene(scene, **parse_defines(defines))
+    wh = _scene_res(model, parse_res(res))
     with Progress(enabled=not quiet) as prog:
         prog.stage(f"reference ({spp} spp, {passes} passes)", passes)
         done = [0]
@@ -114,19 +111,19 @@ def reference(scene, spp, res, passes, seed, no_cache, out, defines, as_json, qu
         click.echo(f"reference {o['res'][0]}x{o['res'][1]}, {o['spp']} spp ({how}); its own "
                    f"noise (relMSE) {o['noise_relmse']:.2e} -> {o['files']['exr']}")
 
-    _emit(info, as_json, human)
+    emit(info, as_json, human)
 
 
 def _compare_options(f):
     opts = [
-        click.option("--preset", type=click.Choice(["quick", "full"]), default="quick",
+        click.option("--preset", type=click.Choice(tuple(PRESETS)), default="quick",
                      show_default=True, help="Ladders and resolution (see reports/README.md)."),
         click.option("--res", default=None, metavar="WxH",
                      help="Image size (default: the preset's)."),
         click.option("--ref-spp", type=int, default=None,
                      help="Reference spp (default: the preset's)."),
-        click.option("--methods", default="discrad,path,bake,ptracer", show_default=True,
-                     help="Comma-separated subset of discrad, path, bake, ptracer."),
+        click.option("--methods", default=",".join(METHOD_CHOICES), show_default=True,
+                     help=f"Comma-separated subset of {', '.join(METHOD_CHOICES)}."),
         click.option("--discrad", "discrad_ladder", default=None, metavar="RESxR,...",
                      help="discrad ladder: voxel resolution x sphere radius, 'u' suffix for "
                      "uniform display meshes (e.g. 32x4,48x6u)."),
@@ -170,8 +167,6 @@ def _overrides(discrad_ladder, discrad_spp, path_spp, bake_samples, bake_mesh_re
 
 
 def _methods(text):
-    from ..compare.report import METHOD_CHOICES
-
     ms = [m.strip() for m in text.split(",") if m.strip()]
     bad = [m for m in ms if m not in METHOD_CHOICES]
     if bad or not ms:
@@ -190,7 +185,7 @@ def _run_logger(prog, total):
     return log
 
 
-@main.command()
+@click.command("compare")
 @click.argument("scene")
 @_compare_options
 @click.option("-o", "--output", "out_dir", default=None, type=click.Path(file_okay=False),
@@ -198,13 +193,12 @@ def _run_logger(prog, total):
 @click.option("--keep-exr", is_flag=True, help="Keep every run's EXR (default: featured only).")
 @click.option("--plots/--no-plots", default=True, show_default=True, help="Draw the charts.")
 @scene_params
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@json_option
 @click.option("--quiet", is_flag=True, help="No progress bars.")
 def compare(scene, preset, res, ref_spp, methods, discrad_ladder, discrad_spp, path_spp,
             bake_samples, bake_mesh_resolution, ptracer_spp, workers, scheduler, out_dir,
             keep_exr, plots, defines, as_json, quiet):
     """Compare discrad with Mitsuba's path tracer (and a vertex bake, ptracer) on SCENE."""
-    _lib()
     from ..compare import report as RP
 
     if workers < 0:
@@ -215,12 +209,12 @@ def compare(scene, preset, res, ref_spp, methods, discrad_ladder, discrad_spp, p
     over = _overrides(discrad_ladder, discrad_spp, path_spp, bake_samples,
                       bake_mesh_resolution, ptracer_spp)
     out = Path(out_dir or Path("out") / "compare" / Path(scene).stem)
-    cfg = dict(RP.PRESETS[preset], **over)
-    n = (len(RP.build_specs(cfg, ms)) + 1) * max(1, int(cfg.get("repeats", 1)))
+    cfg = dict(PRESETS[preset], **over)
+    n = (len(build_specs(cfg, ms)) + 1) * max(1, int(cfg.get("repeats", 1)))
     with Progress(enabled=not quiet) as prog:
         prog.stage("reference", 1)
         cmp = RP.compute_compare(scene, out, defines=parse_defines(defines), preset=preset,
-                                 res=_res(res), ref_spp=ref_spp, methods=ms, cfg_override=over,
+                                 res=parse_res(res), ref_spp=ref_spp, methods=ms, cfg_override=over,
                                  workers=workers, scheduler=scheduler, keep_exr=keep_exr,
                                  ref_progress=lambda k, total: prog.bar.update(
                                      prog.task, completed=k, total=total),
@@ -248,7 +242,7 @@ def compare(scene, preset, res, ref_spp, methods, discrad_ladder, discrad_spp, p
                        f"time to equal error / discrad's = {h['equal_error_time_ratio']:.2f}")
         click.echo(f"written: {o['output']}/compare.json")
 
-    _emit(info, as_json, human)
+    emit(info, as_json, human)
 
 
 class _lazy_log:
@@ -272,11 +266,11 @@ def _run_row(r: dict) -> dict:
             "stats": {k: v for k, v in r.get("stats", {}).items() if k != "shapes"}}
 
 
-@main.command()
+@click.command("report")
 @click.argument("scenes", nargs=-1)
 @click.option("-o", "--output", "out_dir", default="reports", show_default=True,
               type=click.Path(file_okay=False))
-@click.option("--preset", type=click.Choice(["quick", "full"]), default="quick",
+@click.option("--preset", type=click.Choice(tuple(PRESETS)), default="quick",
               show_default=True)
 @click.option("--stability/--no-stability", default=True, show_default=True,
               help="Run the stability suite (and the image-resolution figure) too.")
@@ -288,13 +282,13 @@ def _run_row(r: dict) -> dict:
               help="LocalCluster worker processes (0: no Dask).")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="An existing dask.distributed scheduler.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@json_option
 @click.option("--quiet", is_flag=True, help="No progress bars.")
 def report(scenes, out_dir, preset, stability, only, plot_only, workers, scheduler, as_json,
            quiet):
     """Regenerate the reports: one comparison per SCENE (default: cornell-box), the stability
     suite, and the README.md index."""
-    _lib()
+    from ..compare import index as IX
     from ..compare import report as RP
     from ..compare import stability as ST
 
@@ -337,8 +331,8 @@ def report(scenes, out_dir, preset, stability, only, plot_only, workers, schedul
             ST.plot(item, d)
     total = time.perf_counter() - t0
     if not plot_only:
-        RP.record_timings(out, preset, timings)
-    index = RP.write_index(out)
+        IX.record_timings(out, preset, timings)
+    index = IX.write_index(out)
     info = {"output": str(out), "preset": preset, "scenes": scenes, "stability": items,
             "plot_only": plot_only, "seconds": total, "timings": timings, "index": str(index)}
 
@@ -347,4 +341,4 @@ def report(scenes, out_dir, preset, stability, only, plot_only, workers, schedul
             click.echo(f"{k:36s} {v:7.1f} s", err=True)
         click.echo(f"reports written to {o['output']} ({o['seconds']:.0f} s); index {o['index']}")
 
-    _emit(info, as_json, human)
+    emit(info, as_json, human)

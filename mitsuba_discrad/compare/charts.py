@@ -19,7 +19,8 @@ METRIC_NAMES = {"relmse_vs_truth": "relMSE (reference noise removed)", "relmse":
                 "rmse": "RMSE", "ssim": "1 - SSIM", "flip": "FLIP (LDR, mean)"}
 
 
-def _plt():
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -47,7 +48,7 @@ def error_vs_time(cmp: dict, png, metric: str = "relmse_vs_truth", title: str | 
                   ) -> str:
     """Error versus wall time, log-log, one line per method (discrad: its Pareto front, every
     configuration as a point); the crossover and the headline's equal-time point marked."""
-    plt = _plt()
+    plt = pyplot()
     agg = cmp["aggregate"]
     fig, ax = plt.subplots(figsize=(7.5, 5.2), dpi=110)
     for label, pts in agg["curves"].items():
@@ -97,7 +98,7 @@ def error_vs_time(cmp: dict, png, metric: str = "relmse_vs_truth", title: str | 
 
 def metrics_grid(cmp: dict, png) -> str:
     """relMSE, RMSE, 1 - SSIM and FLIP versus time (log-log), one line per method."""
-    plt = _plt()
+    plt = pyplot()
     agg = cmp["aggregate"]
     fig, axes = plt.subplots(2, 2, figsize=(9, 6.5), dpi=100)
     for ax, metric in zip(axes.ravel(), ("relmse", "rmse", "ssim", "flip"), strict=True):
@@ -122,7 +123,7 @@ def metrics_grid(cmp: dict, png) -> str:
 def equal_time_chart(cmp: dict, png) -> str:
     """Per run (not path): path's error at the same time / the run's error, and path's time to
     the same error / the run's time (log scale; > 1: the run beats path)."""
-    plt = _plt()
+    plt = pyplot()
     runs = sorted(cmp["aggregate"]["runs"], key=lambda r: (r["method"], r["time"]))
     if not runs:
         return ""
@@ -151,7 +152,7 @@ def image_grid(panels: list[tuple[str, str]], png, ncols: int = 4, title: str | 
     """Side-by-side stills: ``panels`` = [(image path, caption)], ``ncols`` per row."""
     from PIL import Image
 
-    plt = _plt()
+    plt = pyplot()
     n = len(panels)
     nrows = (n + ncols - 1) // ncols
     fig, axes = plt.subplots(nrows, ncols, figsize=(3.0 * ncols, 3.2 * nrows), dpi=100,
@@ -173,7 +174,7 @@ def image_grid(panels: list[tuple[str, str]], png, ncols: int = 4, title: str | 
 def xy_chart(series: list[dict], png, xlabel: str, ylabel: str, title: str,
              logx: bool = False, logy: bool = False, hlines=(), note: str | None = None) -> str:
     """A generic line chart for the stability items: ``series`` = [{x, y, label, style}]."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.8, 4.4), dpi=110)
     for s in series:
         ax.plot(s["x"], s["y"], s.get("style", "-o"), label=s["label"], ms=4,

@@ -9,18 +9,23 @@ A *task* is a plain dict (so that it travels to a Dask worker)::
 
 Methods (``spec["method"]``):
 
-* ``discrad``: :func:`~mitsuba_discrad.pipeline.solve_scene` with the spec's solve parameters,
-  the display meshes, the solution directory (a temporary one), then the hybrid ``discrad``
-  integrator at ``spp``; ``seconds`` has ``solve`` (the pipeline's total), ``meshes``, ``write``,
-  ``render`` (scene substitution included) and ``total`` (their sum: everything from the loaded
-  scene to the image);
+* ``discrad``: :func:`~mitsuba_discrad.solve.pipeline.solve_scene` with the spec's solve
+  parameters (any field of :class:`~mitsuba_discrad.solve.pipeline.Params`, :data:`SOLVE_KEYS`,
+  but ``method``: the transport is ``spec["transport"]``) and the display meshes (any field of
+  :class:`~mitsuba_discrad.display.meshes.MeshParams`, :data:`MESH_KEYS`), bound in memory (a
+  :class:`~mitsuba_discrad.solution.format.Solution`: no file is written), then the hybrid
+  ``discrad`` integrator at ``spp``; ``seconds`` has ``solve`` (the pipeline's total),
+  ``meshes`` (display meshes and the in-memory solution), ``render`` (scene substitution
+  included) and ``total`` (their sum: everything from the loaded scene to the image);
 * ``path``: Mitsuba's ``path`` (unbounded depth) at ``spp``;
 * ``bake``: a Monte Carlo vertex bake ("bake to vertex colours"): every shape that needs
   radiance is welded and uniformly subdivided to edges of at most ``bbox / mesh_resolution``;
-  vertices are split at creases (corners whose face normals differ by more than 30 degrees);
-  at each vertex Mitsuba's ``path`` integrator estimates the incident radiance ``Lin``
-  (irradiance / pi) from ``samples`` cosine-distributed rays; the result is rendered by the same
-  hybrid integrator as discrad's solution (Gouraud-interpolated ``Lin`` x the diffuse lobe);
+  vertices are split at creases as the display meshes are (faces more than 30 degrees apart
+  get their own copy of a vertex: :func:`bake_vertices`); at each vertex Mitsuba's ``path``
+  integrator estimates the incident radiance ``Lin`` (irradiance / pi) from ``samples``
+  cosine-distributed rays; the result is rendered by the same hybrid integrator as discrad's
+  solution (Gouraud-interpolated ``Lin`` x the diffuse lobe), its meshes bound in memory as a
+  solution's are (:func:`~mitsuba_discrad.solution.binding.scene_dict`, no file written);
   ``seconds``: ``bake``, ``build``, ``render``, ``total``;
 * ``ptracer``: Mitsuba's light tracer (``ptracer``, unbounded depth) at ``spp``.
 
@@ -33,23 +38,23 @@ run compiles the kernels (Dr.Jit caches them), so that every method is timed war
 
 from __future__ import annotations
 
-import json
+import dataclasses
 import os
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from ..solution.format import jsonable
+from ..display.meshes import MeshParams
+from ..files import write_json
+from ..solve.pipeline import Params
 
 METHODS = ("discrad", "path", "bake", "ptracer")
-SOLVE_KEYS = ("method", "solver", "resolution", "voxel_size", "sphere_radius", "nodes", "tol",
-              "max_iterations", "direct", "direct_samples")
-MESH_KEYS = ("mesh", "transfer", "transfer_radius", "simple_points", "min_size", "size_limit",
-             "sensitivity", "criterion", "control_density", "max_edge")
-CREASE_COS = np.cos(np.radians(30.0))
+#: the solve parameters a discrad spec may set (every field of Params; ``method`` is the
+#: comparison's method there, the transport is ``spec["transport"]``)
+SOLVE_KEYS = tuple(f.name for f in dataclasses.fields(Params))
+#: the display-mesh parameters a discrad spec may set (every field of MeshParams)
+MESH_KEYS = tuple(f.name for f in dataclasses.fields(MeshParams))
 
 _WARM: set = set()
 _SCENES: dict = {}
@@ -69,12 +74,12 @@ def load(scene, defines: dict | None = None):
 # the methods
 
 
-def solve_discrad(model, spec: dict, sol_dir) -> dict:
-    """The discrad part that does not depend on the image: solve, display meshes, solution
-    directory ``sol_dir``; returns ``{"seconds": {solve, meshes, write, solve_stages},
-    "stats", "result"}``."""
+def solve_discrad(model, spec: dict) -> dict:
+    """The discrad part that does not depend on the image: solve, display meshes, and the
+    in-memory solution; returns ``{"seconds": {solve, meshes, solve_stages}, "stats",
+    "result", "solution"}`` (``meshes``: display meshes and the solution)."""
     from ..display import meshes as display
-    from ..solution import format as solution
+    from ..solution.format import Solution
     from ..solve import pipeline
 
     solve_kw = {k: spec[k] for k in SOLVE_KEYS if k in spec and k != "method"}
@@ -85,38 +90,34 @@ def solve_discrad(model, spec: dict, sol_dir) -> dict:
     result = pipeline.solve_scene(model, params)
     t1 = time.perf_counter()
     meshes = display.display_meshes(result, mesh_params)
+    sol = Solution.from_result(result, meshes, mesh_params)
     t2 = time.perf_counter()
-    solution.write(result, sol_dir, meshes, mesh_params)
-    t3 = time.perf_counter()
     s = result.summary()
     stats = {k: s[k] for k in ("elements", "directions", "iterations", "converged", "residual",
                                "voxel_size", "resolution", "memory_bytes")}
     stats["faces"] = int(sum(len(m.F) for m in meshes))
     stats["shapes"] = s["shapes"]
-    return {"seconds": {"solve": t1 - t0, "meshes": t2 - t1, "write": t3 - t2,
-                        "solve_stages": result.seconds}, "stats": stats, "result": result}
+    return {"seconds": {"solve": t1 - t0, "meshes": t2 - t1, "solve_stages": result.seconds},
+            "stats": stats, "result": result, "solution": sol}
 
 
-def render_discrad(model, sol_dir, spec: dict, res, seed: int = 0) -> tuple:
-    """The hybrid render of a solution directory: ``(image, seconds)`` (scene substitution
-    included)."""
+def render_discrad(model, solution, spec: dict, res, seed: int = 0) -> tuple:
+    """The hybrid render of a solution (a Solution, bound in memory, or a directory):
+    ``(image, seconds)`` (scene substitution included)."""
     from ..render.images import render_solution
 
-    r = render_solution(model, sol_dir, "discrad", int(spec.get("spp", 64)), tuple(res),
+    r = render_solution(model, solution, "discrad", int(spec.get("spp", 64)), tuple(res),
                         seed=seed, max_depth=spec.get("max_depth"))
     return r["image"], r["seconds"]["load"] + r["seconds"]["render"]
 
 
 def run_discrad(model, spec: dict, res, seed: int = 0) -> dict:
-    """Solve + display meshes + solution + hybrid render; returns image, seconds, stats."""
-    tmp = Path(tempfile.mkdtemp(prefix="discrad-sol-"))
-    try:
-        out = solve_discrad(model, spec, tmp)
-        img, secs = render_discrad(model, tmp, spec, res, seed)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    """Solve + display meshes + in-memory solution + hybrid render; returns image, seconds,
+    stats."""
+    out = solve_discrad(model, spec)
+    img, secs = render_discrad(model, out["solution"], spec, res, seed)
     seconds = dict(out["seconds"], render=secs)
-    seconds["total"] = seconds["solve"] + seconds["meshes"] + seconds["write"] + secs
+    seconds["total"] = seconds["solve"] + seconds["meshes"] + secs
     return {"image": img, "seconds": seconds, "stats": out["stats"], "result": out["result"]}
 
 
@@ -133,45 +134,31 @@ def run_path(model, spec: dict, res, seed: int = 0, kind: str = "path") -> dict:
             "stats": {"samples": spp * int(res[0]) * int(res[1])}}
 
 
-def crease_vertices(V, F, N, cos_limit: float = CREASE_COS):
-    """Split vertices where face normals differ: one copy per cluster of similar corners.
+def bake_vertices(V, F):
+    """The bake's vertices: ``V`` split at creases as the display meshes are
+    (:func:`~mitsuba_discrad.display.transfer.crease_classes`), ordered by vertex and then by
+    each copy's first corner (the order the bake's samples are drawn in).
 
-    Returns ``V2 (n2, 3)``, ``F2 (m, 3)`` and unit normals ``N2 (n2, 3)`` (mean of the
-    cluster's face normals).
+    Each copy's normal is the plain mean of its faces' normals (the display's crease classes
+    carry area-weighted normals; the bake keeps its own, which on the slightly warped walls of
+    the Cornell box differ by up to 1e-3).
+
+    Returns ``V2 (n2, 3)``, ``F2 (m, 3)`` and unit normals ``N2 (n2, 3)``.
     """
-    F = np.asarray(F, np.int64)
-    N = np.asarray(N, np.float64)
-    corner_v = F.ravel()
-    corner_n = np.repeat(N, 3, axis=0)
-    order = np.argsort(corner_v, kind="stable")
-    cv, cn = corner_v[order], corner_n[order]
-    first = np.r_[True, cv[1:] != cv[:-1]]
-    group = np.cumsum(first) - 1
-    starts = np.flatnonzero(first)
-    # a vertex whose corners all lie within the limit of its first corner keeps one copy
-    dots = np.einsum("ij,ij->i", cn, cn[starts][group])
-    bad = np.zeros(len(starts), bool)
-    np.logical_or.at(bad, group, dots < cos_limit)
-    cluster = np.zeros(len(cv), np.int64)  # cluster number within the vertex
-    ends = np.r_[starts[1:], len(cv)]
-    for g in np.flatnonzero(bad):
-        reps: list[np.ndarray] = []
-        for k in range(starts[g], ends[g]):
-            for j, rep in enumerate(reps):
-                if cn[k] @ rep >= cos_limit:
-                    cluster[k] = j
-                    break
-            else:
-                reps.append(cn[k])
-                cluster[k] = len(reps) - 1
-    keys, new_index = np.unique(np.stack([cv, cluster], 1), axis=0, return_inverse=True)
-    new_index = new_index.ravel()
-    nsum = np.zeros((len(keys), 3))
-    np.add.at(nsum, new_index, cn)
+    from ..display.transfer import crease_classes, face_geometry
+
+    N, A, _ = face_geometry(V, F)
+    cls_v, _, inv = crease_classes(V, F, N, A)
+    first = np.full(len(cls_v), len(inv), np.int64)
+    np.minimum.at(first, inv, np.arange(len(inv)))
+    order = np.lexsort((first, cls_v))
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    new_index = rank[inv]
+    nsum = np.zeros((len(cls_v), 3))
+    np.add.at(nsum, new_index, np.repeat(N, 3, axis=0))
     normals = nsum / np.maximum(np.linalg.norm(nsum, axis=1, keepdims=True), 1e-300)
-    out = np.empty(len(cv), np.int64)
-    out[order] = new_index
-    return np.asarray(V)[keys[:, 0]], out.reshape(-1, 3), normals
+    return np.asarray(V)[cls_v[order]], new_index.reshape(-1, 3), normals
 
 
 def bake_incident(mi_scene, P, Nrm, samples: int, seed: int = 0, batch: int = 1 << 20):
@@ -218,27 +205,20 @@ def bake_incident(mi_scene, P, Nrm, samples: int, seed: int = 0, batch: int = 1 
     return out
 
 
-def run_bake(model, spec: dict, res, seed: int = 0) -> dict:
-    """The Monte Carlo vertex bake (see the module docstring)."""
-    import mitsuba as mi
-
+def bake_meshes(model, samples: int, edge: float, seed: int = 0) -> tuple[dict, int]:
+    """The baked display meshes of the shapes that need radiance: ``({shape index:
+    DisplayMesh}, vertices)`` (see the module docstring)."""
     from ..display import subdivide
-    from ..display.meshes import DisplayMesh, write_ply
-    from ..render.images import make_sensor, render_image
+    from ..display.meshes import DisplayMesh
     from ..solution.binding import NEEDS_RADIANCE
 
-    samples = int(spec.get("samples", 64))
-    edge = float(np.max(model.bbox[1] - model.bbox[0])) / float(spec.get("mesh_resolution", 48))
-    t0 = time.perf_counter()
     parts = []
     for index, shape in enumerate(model.shapes):
         if shape.material not in NEEDS_RADIANCE:
             continue
         Vw, Fw, _ = subdivide.weld_vertices(shape.V, shape.F)
         V, F = subdivide.uniform_subdivide(Vw, Fw, edge)[:2]
-        N = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-        N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
-        parts.append((index, shape, *crease_vertices(V, F, N)))
+        parts.append((index, shape, *bake_vertices(V, F)))
     # one bake over every vertex (both sides of two-sided shapes)
     P = [p[2] for p in parts] + [p[2] for p in parts if p[1].two_sided]
     Nn = [p[4] for p in parts] + [-p[4] for p in parts if p[1].two_sided]
@@ -254,38 +234,42 @@ def run_bake(model, spec: dict, res, seed: int = 0) -> dict:
         if shape.two_sided:
             baked[index].Lin_back = Lin_all[offset:offset + len(V2)]
             offset += len(V2)
-    vertices = int(sum(len(p[2]) for p in parts))
+    return baked, int(sum(len(p[2]) for p in parts))
+
+
+def baked_scene(model, baked: dict):
+    """The scene with each baked shape replaced by its baked mesh (BSDF and area emitter
+    kept), bound in memory as a solution's meshes are."""
+    import mitsuba as mi
+
+    from ..solution.binding import load_scene_dict, mesh_shape, scene_dict
+
+    replace = {}
+    for index, mesh in baked.items():
+        shape = model.shapes[index]
+        sh = shape.mi_shape
+        emitter = None
+        if sh.emitter() is not None:
+            emitter = mi.load_dict({"type": "area", "radiance": {
+                "type": "rgb", "value": shape.mean_Le().tolist()}})
+        replace[shape.id] = mesh_shape(mesh, sh.bsdf(), emitter)
+    return load_scene_dict(scene_dict(model, replace))
+
+
+def run_bake(model, spec: dict, res, seed: int = 0) -> dict:
+    """The Monte Carlo vertex bake (see the module docstring)."""
+    from ..render.images import make_sensor, render_image
+
+    samples = int(spec.get("samples", 64))
+    edge = float(np.max(model.bbox[1] - model.bbox[0])) / float(spec.get("mesh_resolution", 48))
+    t0 = time.perf_counter()
+    baked, vertices = bake_meshes(model, samples, edge, seed)
     t1 = time.perf_counter()
-    tmp = Path(tempfile.mkdtemp(prefix="discrad-bake-"))
-    try:
-        d = {"type": "scene"}
-        src = model.mi_scene
-        for i, sensor in enumerate(src.sensors()):
-            d[f"sensor-{i}"] = sensor
-        for i, e in enumerate(src.emitters()):
-            if e.class_name() != "AreaLight":
-                d[f"emitter-{i}"] = e
-        for index, (sh, sm) in enumerate(zip(src.shapes(), model.shapes, strict=True)):
-            if index in baked:
-                f = tmp / f"{index:03d}.ply"
-                write_ply(baked[index], f)
-                entry = {"type": "ply", "filename": str(f), "face_normals": True}
-                if sh.bsdf() is not None:
-                    entry["bsdf"] = sh.bsdf()
-                if sh.emitter() is not None:
-                    entry["emitter"] = {"type": "area",
-                                        "radiance": {"type": "rgb",
-                                                     "value": sm.mean_Le().tolist()}}
-                d[sm.id] = entry
-            else:
-                d[sm.id or f"shape-{index}"] = sh
-        scene = mi.load_dict(d, optimize=False)
-        spp = int(spec.get("spp", 64))
-        sensor = make_sensor(src, tuple(res), spp, seed)
-        t2 = time.perf_counter()
-        img, secs = render_image(scene, {"type": "discrad"}, sensor, spp, seed)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+    scene = baked_scene(model, baked)
+    spp = int(spec.get("spp", 64))
+    sensor = make_sensor(model.mi_scene, tuple(res), spp, seed)
+    t2 = time.perf_counter()
+    img, secs = render_image(scene, {"type": "discrad"}, sensor, spp, seed)
     seconds = {"bake": t1 - t0, "build": t2 - t1, "render": secs}
     seconds["total"] = seconds["bake"] + seconds["build"] + seconds["render"]
     return {"image": img, "seconds": seconds,
@@ -330,7 +314,8 @@ def spec_time(rec: dict) -> float:
 
 def run_task(task: dict) -> dict:
     """Run one task, compare it with the reference, write EXR/PNG/JSON; returns the record."""
-    from ..render import images as R
+    from ..files import read_exr
+    from ..render.images import write_images
     from . import metrics as M
 
     model = load(task["scene"], task.get("defines"))
@@ -348,18 +333,14 @@ def run_task(task: dict) -> dict:
            "pid": os.getpid()}
     ref = task.get("reference")
     if ref:
-        r = R.read_exr(ref["exr"])
-        v = R.read_exr(ref["var"]) if ref.get("var") else None
+        r = read_exr(ref["exr"])
+        v = read_exr(ref["var"]) if ref.get("var") else None
         rec["metrics"] = M.all_metrics(img, r, v, exposure=float(task.get("exposure", 1.0)))
     out_dir = task.get("out_dir")
     if out_dir:
         d = Path(out_dir)
         d.mkdir(parents=True, exist_ok=True)
-        rec["files"] = R.write_images(img, d / f"{task['name']}.exr",
-                                      exposure=float(task.get("exposure", 1.0)))
-        tmp = d / f".{task['name']}.json.tmp-{os.getpid()}"
-        tmp.write_text(json.dumps(rec, indent=1, default=jsonable))
-        os.replace(tmp, d / f"{task['name']}.json")
+        rec["files"] = write_images(img, d / f"{task['name']}.exr",
+                                    exposure=float(task.get("exposure", 1.0)))
+        write_json(rec, d / f"{task['name']}.json")
     return rec
-
-

@@ -1,11 +1,11 @@
-"""Path-traced reference images, rendered in seeded passes and cached on disk.
+r"""Path-traced references: cached reference images, and per-shape mean radiance for the solver.
 
-A reference is Mitsuba's ``path`` integrator with unbounded depth (Russian roulette after depth
-5, as Mitsuba does), rendered from the scene's first sensor (re-framed to the requested
-resolution by :func:`mitsuba_discrad.render.make_sensor`) in ``passes`` independent passes with
-seeds ``seed, seed + 1, ...``.  Their mean is the reference; the spread of the pass means gives a
-per-pixel estimate of the variance *of that mean*, which :mod:`.metrics` uses to subtract the
-reference's own noise from the errors measured against it.
+**Images** (:func:`reference_image`).  A reference is Mitsuba's ``path`` integrator with unbounded
+depth (Russian roulette after depth 5, as Mitsuba does), rendered from the scene's first sensor
+(re-framed to the requested resolution by :func:`mitsuba_discrad.render.images.make_sensor`) in
+``passes`` independent passes with seeds ``seed, seed + 1, ...``.  Their mean is the reference;
+the spread of the pass means gives a per-pixel estimate of the variance *of that mean*, which
+:mod:`.metrics` uses to subtract the reference's own noise from the errors measured against it.
 
 Cache: ``$DISCRAD_CACHE/references`` (default ``$XDG_CACHE_HOME/mitsuba-discrad`` or
 ``~/.cache/mitsuba-discrad``), one ``<key>.exr`` (mean), ``<key>.var.exr`` (variance of the mean)
@@ -13,6 +13,17 @@ and ``<key>.json`` (metadata) per reference.  The key hashes the scene hash (geo
 materials, :meth:`SceneModel.hash`), the camera (which the scene hash does not cover), spp, the
 resolution, passes, seed, the Dr.Jit variant and Mitsuba's version; a second call with the same
 key reads the files and renders nothing.
+
+**Per-shape radiance** (:func:`shape_radiance`), by Monte Carlo.  For a Lambertian surface the
+outgoing radiance at ``x`` is the same in every direction, ``L(x) = Le(x) + rho(x) / pi *
+integral L_in(x, omega) cos(theta) d omega``.  With ``x`` drawn uniformly on the shape
+(``Shape.sample_position``), Mitsuba's own ``path`` integrator (unbounded depth, next-event
+estimation, Russian roulette) evaluates ``L(x)`` on a ray that looks at ``x`` along its normal
+from a hair in front of it; the mean over ``x`` estimates the shape's area-mean outgoing radiance
+without bias.  Where that ray meets another shape first (a point in contact with another
+surface), the sample falls back to ``Le + rho L_in(omega)`` with one cosine-distributed ``omega``
+(dropping those samples would bias the mean: +20% on a Cornell box block, whose bottom face rests
+on the floor).  This is independent of the radiosity code: it reads only the Mitsuba scene.
 """
 
 from __future__ import annotations
@@ -24,9 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-#: renders done by :func:`reference_image` in this process (the tests check that a cached
-#: reference renders nothing)
-RENDER_COUNT = 0
+from ..errors import DiscradError, ParameterError
+from ..files import read_exr, write_exr, write_json
+from ..render import images as R
 
 
 def cache_dir() -> Path:
@@ -68,12 +79,51 @@ def reference_key(scene_model, spp: int, res, passes: int, seed: int) -> str:
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:32]
 
 
-def _write_exr(img: np.ndarray, path: Path) -> None:
-    import mitsuba as mi
+def reference_files(key: str) -> dict:
+    """The cache files of a reference key: ``exr`` (mean), ``var`` (variance), ``json``."""
+    root = cache_dir() / "references"
+    return {"exr": root / f"{key}.exr", "var": root / f"{key}.var.exr",
+            "json": root / f"{key}.json"}
 
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}.exr")
-    mi.Bitmap(np.ascontiguousarray(img, dtype=np.float32)).write(str(tmp))
-    os.replace(tmp, path)
+
+def read_cached(files: dict, res) -> dict | None:
+    """A cached reference (``image``, ``variance``, ``meta``), or None when its files are
+    missing, unreadable or of another resolution."""
+    if not all(p.is_file() for p in files.values()):
+        return None
+    try:
+        meta = json.loads(files["json"].read_text())
+        img, var = read_exr(files["exr"]), read_exr(files["var"])
+    except (OSError, ValueError, RuntimeError):
+        return None  # unreadable cache entry: render again and overwrite it
+    if img.shape[:2] != (res[1], res[0]):
+        return None
+    return {"image": img, "variance": var, "meta": meta}
+
+
+def render_passes(scene_model, spp: int, res, passes: int, seed: int, progress=None) -> tuple:
+    """``passes`` seeded passes of ``spp / passes`` samples: ``(mean, variance of the mean,
+    seconds)`` (float64 arrays)."""
+    per = spp // passes
+    sensor = R.make_sensor(scene_model.mi_scene, res, per, seed)
+    integrator = R.integrator_dict("path")
+    total = None
+    total_sq = None
+    seconds = 0.0
+    for k in range(passes):
+        img, s = R.render_image(scene_model.mi_scene, integrator, sensor, per, seed + k)
+        seconds += s
+        x = img.astype(np.float64)
+        total = x if total is None else total + x
+        total_sq = x * x if total_sq is None else total_sq + x * x
+        if progress:
+            progress(k + 1, passes)
+    mean = total / passes
+    if passes > 1:
+        var = np.maximum(total_sq / passes - mean * mean, 0.0) * passes / (passes - 1) / passes
+    else:
+        var = np.zeros_like(mean)
+    return mean, var, seconds
 
 
 def reference_image(scene_model, spp: int = 4096, res=(128, 128), *, passes: int | None = None,
@@ -104,57 +154,23 @@ def reference_image(scene_model, spp: int = 4096, res=(128, 128), *, passes: int
         ``meta`` (spp, res, passes, seed, seconds, key, scene hash, variant), ``cached`` (bool),
         ``files`` (``exr``, ``var``, ``json`` in the cache; empty without cache).
     """
-    global RENDER_COUNT
     import mitsuba as mi
-
-    from ..render import images as R
 
     spp = int(spp)
     if spp < 1:
-        from ..errors import DiscradError
-
-        raise DiscradError(f"--spp must be >= 1, got {spp}")
+        raise ParameterError("spp", spp, f"must be >= 1, got {spp}")
     passes = int(passes or default_passes(spp))
     if spp % passes:
-        from ..errors import DiscradError
-
         raise DiscradError(f"spp {spp} is not a multiple of passes {passes}")
     res = (int(res[0]), int(res[1]))
     key = reference_key(scene_model, spp, res, passes, seed)
-    root = cache_dir() / "references"
-    files = {"exr": root / f"{key}.exr", "var": root / f"{key}.var.exr",
-             "json": root / f"{key}.json"}
-    if cache and all(p.is_file() for p in files.values()):
-        try:
-            meta = json.loads(files["json"].read_text())
-            img, var = R.read_exr(files["exr"]), R.read_exr(files["var"])
-            if img.shape[:2] == (res[1], res[0]):
-                if progress:
-                    progress(passes, passes)
-                return {"image": img, "variance": var, "meta": meta, "cached": True,
-                        "files": {k: str(v) for k, v in files.items()}}
-        except (OSError, ValueError, RuntimeError):
-            pass  # unreadable cache entry: render again and overwrite it
-    per = spp // passes
-    sensor = R.make_sensor(scene_model.mi_scene, res, per, seed)
-    integrator = R.integrator_dict("path")
-    total = None
-    total_sq = None
-    seconds = 0.0
-    for k in range(passes):
-        img, s = R.render_image(scene_model.mi_scene, integrator, sensor, per, seed + k)
-        RENDER_COUNT += 1
-        seconds += s
-        x = img.astype(np.float64)
-        total = x if total is None else total + x
-        total_sq = x * x if total_sq is None else total_sq + x * x
+    files = reference_files(key)
+    hit = read_cached(files, res) if cache else None
+    if hit is not None:
         if progress:
-            progress(k + 1, passes)
-    mean = total / passes
-    if passes > 1:
-        var = np.maximum(total_sq / passes - mean * mean, 0.0) * passes / (passes - 1) / passes
-    else:
-        var = np.zeros_like(mean)
+            progress(passes, passes)
+        return dict(hit, cached=True, files={k: str(v) for k, v in files.items()})
+    mean, var, seconds = render_passes(scene_model, spp, res, passes, seed, progress)
     meta = {"scene": scene_model.source, "scene_hash": scene_model.hash(), "spp": spp,
             "res": list(res), "passes": passes, "seed": seed, "seconds": seconds,
             "samples_per_second": spp * res[0] * res[1] / max(seconds, 1e-9),
@@ -163,12 +179,9 @@ def reference_image(scene_model, spp: int = 4096, res=(128, 128), *, passes: int
     out = {"image": mean.astype(np.float32), "variance": var.astype(np.float32), "meta": meta,
            "cached": False, "files": {}}
     if cache:
-        root.mkdir(parents=True, exist_ok=True)
-        _write_exr(out["image"], files["exr"])
-        _write_exr(out["variance"], files["var"])
-        tmp = files["json"].with_name(f".{key}.json.tmp-{os.getpid()}")
-        tmp.write_text(json.dumps(meta, indent=1))
-        os.replace(tmp, files["json"])
+        write_exr(out["image"], files["exr"])
+        write_exr(out["variance"], files["var"])
+        write_json(meta, files["json"])
         out["files"] = {k: str(v) for k, v in files.items()}
     return out
 
@@ -176,10 +189,83 @@ def reference_image(scene_model, spp: int = 4096, res=(128, 128), *, passes: int
 def write_reference(ref: dict, out_exr) -> dict:
     """Write a reference to ``OUT.exr`` (mean), ``OUT.var.exr`` (variance of the mean) and
     ``OUT.png`` (tone-mapped); returns the paths."""
-    from ..render import images as R
-
     out = Path(out_exr)
     files = R.write_images(ref["image"], out)
     files["var"] = str(out.with_name(out.stem + ".var.exr"))
-    _write_exr(ref["variance"], Path(files["var"]))
+    write_exr(ref["variance"], files["var"])
     return files
+
+
+def shape_radiance(mi_scene, samples_per_shape: int = 1 << 18, *, seed: int = 0,
+                   max_depth: int = -1, batch: int = 1 << 20) -> dict[str, dict]:
+    """Area-mean outgoing radiance of each shape's front side, by path tracing.
+
+    Parameters
+    ----------
+    mi_scene : mitsuba.Scene
+    samples_per_shape : int
+        Monte Carlo samples per shape.
+    seed : int
+    max_depth : int
+        Path depth (-1: unbounded).
+
+    Returns
+    -------
+    dict
+        ``{shape_id: {"mean": (3,) float, "stderr": (3,) float}}`` (shapes with a BSDF
+        that has no diffuse lobe get ``rho = 0``, i.e. just their emission).
+    """
+    import drjit as dr
+    import mitsuba as mi
+
+    integrator = mi.load_dict({"type": "path", "max_depth": max_depth})
+    out = {}
+    for index, shape in enumerate(mi_scene.shapes()):
+        sid = shape.id() or f"shape-{index}"
+        sums = np.zeros(3)
+        sq = np.zeros(3)
+        n_done = n_ok = n_direct = 0
+        while n_done < samples_per_shape:
+            n = min(batch, samples_per_shape - n_done)
+            sampler = mi.load_dict({"type": "independent"})
+            sampler.seed(seed * 7919 + index * 104729 + n_done, n)
+            ps = shape.sample_position(0.0, sampler.next_2d())
+            # look at x from a hair in front of it: the path integrator then returns the
+            # outgoing radiance L_o(x, n), emission included, with next-event estimation.
+            # The view is tilted by 1e-3 rad off the normal: Mitsuba's coherent first-hit
+            # tracing (what its path integrator uses) misses most rays that run exactly along
+            # a coordinate axis (the room's lamp, a horizontal disc, came out at 5.7 instead
+            # of 150: 97% of the vertical rays went through it)
+            eps = 1e-5 * (1.0 + dr.max(dr.abs(ps.p)))
+            d = -dr.normalize(ps.n + 1e-3 * mi.Frame3f(ps.n).s)
+            ray = mi.Ray3f(ps.p - d * eps, mi.Vector3f(d))
+            ray.maxt = 4 * eps
+            hit = mi_scene.ray_intersect(ray)
+            ok = hit.is_valid() & dr.eq(hit.shape, mi.ShapePtr(shape)) if hasattr(dr, "eq") \
+                else hit.is_valid() & (hit.shape == mi.ShapePtr(shape))
+            est, _, _ = integrator.sample(mi_scene, sampler, ray)
+            # where that ray meets another surface first (x lies on a contact with another
+            # shape, e.g. a box's bottom on the floor), estimate L(x) = Le + rho L_in(omega)
+            # with one cosine-distributed omega instead
+            si = dr.zeros(mi.SurfaceInteraction3f, n)
+            si.p, si.n, si.uv = ps.p, ps.n, ps.uv
+            si.sh_frame = mi.Frame3f(ps.n)
+            si.wi = mi.Vector3f(0, 0, 1)
+            si.shape = mi.ShapePtr(shape)
+            wo = si.sh_frame.to_world(mi.warp.square_to_cosine_hemisphere(sampler.next_2d()))
+            L_in, _, _ = integrator.sample(mi_scene, sampler, si.spawn_ray(wo), active=~ok)
+            bsdf = shape.bsdf()
+            rho = bsdf.eval_diffuse_reflectance(si) if bsdf is not None else mi.Color3f(0)
+            Le = shape.emitter().eval(si) if shape.emitter() is not None else mi.Color3f(0)
+            est = dr.select(ok, est, Le + rho * L_in)
+            arr = np.stack([np.array(est[c]) for c in range(3)], 1).astype(np.float64)
+            sums += arr.sum(0)
+            sq += (arr**2).sum(0)
+            n_ok += len(arr)
+            n_direct += int(np.array(ok).sum())
+            n_done += n
+        mean = sums / max(n_ok, 1)
+        var = np.maximum(sq / max(n_ok, 1) - mean**2, 0)
+        out[sid] = {"mean": mean, "stderr": np.sqrt(var / max(n_ok, 1)),
+                    "samples": n_ok, "fallback": n_ok - n_direct}
+    return out

@@ -64,15 +64,15 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
     """Display meshes of every shape of a solved :class:`~.pipeline.Result`."""
     params = params or MeshParams()
     if params.mesh not in MESH_MODES:
-        from ..errors import DiscradError
+        from ..errors import ParameterError
 
-        raise DiscradError(f"--mesh {params.mesh!r} is not allowed; allowed: "
-                           f"{', '.join(MESH_MODES)}")
+        raise ParameterError("mesh", params.mesh, f"{params.mesh!r} is not allowed; allowed: "
+                             f"{', '.join(MESH_MODES)}")
     if not params.transfer_radius > 0:
-        from ..errors import DiscradError
+        from ..errors import ParameterError
 
-        raise DiscradError(f"--transfer-radius must be > 0 (voxel sizes), got "
-                           f"{params.transfer_radius}")
+        raise ParameterError("transfer_radius", params.transfer_radius, f"must be > 0 (voxel "
+                             f"sizes), got {params.transfer_radius}")
     els = result.elements
     h = els.grid.h
     keep = simple_point_mask(els, params.simple_points)
@@ -145,10 +145,10 @@ def simple_point_mask(els, mode: str = "keep") -> np.ndarray:
     from ..voxels.topology import MODES, remove_simple_points
 
     if mode not in MODES:
-        from ..errors import DiscradError
+        from ..errors import ParameterError
 
-        raise DiscradError(f"--simple-points {mode!r} is not allowed; allowed: "
-                           f"{', '.join(MODES)}")
+        raise ParameterError("simple_points", mode, f"{mode!r} is not allowed; allowed: "
+                             f"{', '.join(MODES)}")
     if mode == "keep":
         return np.ones(len(els), bool)
     keys, inv = np.unique(els.key, return_inverse=True)
@@ -185,7 +185,7 @@ def crease_split(V, F, shape_index, index, values, mode="restricted", two_sided=
                 if two_sided else None)
         return V, F, vals, back
     N, A, _ = transfer.face_geometry(V, F)
-    cls_v, CN, vals, inv = transfer._corner_classes(
+    cls_v, CN, vals, inv = transfer.corner_classes(
         index, V, F, N, A, shape_index, values, 0, mode, radius,
         transfer.DEFAULT_CREASE_ANGLE, transfer.DEFAULT_MIN_COS)
     back = None
@@ -194,22 +194,3 @@ def crease_split(V, F, shape_index, index, values, mode="restricted", two_sided=
                                             radius, transfer.DEFAULT_MIN_COS))
         back = back.reshape(len(cls_v), -1)
     return V[cls_v], inv.reshape(-1, 3), vals, back
-
-
-def write_ply(mesh: DisplayMesh, path) -> None:
-    """Mitsuba's PLY writer: float positions, faces, ``vertex_Lin`` and ``vertex_color``."""
-    import mitsuba as mi
-
-    from ..solution.binding import ATTR_L, ATTR_LIN, ATTR_LIN_BACK
-
-    m = mi.Mesh(mesh.id, len(mesh.V), len(mesh.F), has_vertex_normals=False,
-                has_vertex_texcoords=False)
-    p = mi.traverse(m)
-    p["vertex_positions"] = mi.Float(mesh.V.astype(np.float32).ravel())
-    p["faces"] = mi.UInt32(mesh.F.astype(np.uint32).ravel())
-    p.update()
-    m.add_attribute(ATTR_LIN, 3, mi.Float(mesh.Lin.astype(np.float32).ravel()))
-    m.add_attribute(ATTR_L, 3, mi.Float(mesh.L.astype(np.float32).ravel()))
-    back = mesh.Lin_back if mesh.Lin_back is not None else np.zeros_like(mesh.Lin)
-    m.add_attribute(ATTR_LIN_BACK, 3, mi.Float(back.astype(np.float32).ravel()))
-    m.write_ply(str(path))

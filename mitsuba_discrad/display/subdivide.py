@@ -106,7 +106,7 @@ def control_points(tri, density: int = DEFAULT_CONTROL_DENSITY) -> np.ndarray:
     return np.einsum("pk,...kc->...pc", B, T)
 
 
-CRITERIA = ("seed", "interpolation")
+CRITERIA = ("interpolation", "seed")  # the default first
 
 
 def split_decision(pts, colors, *, min_size, size_limit, sensitivity, longest,
@@ -340,55 +340,13 @@ def adaptive_subdivide(V, F, radiance_fn, *, min_size: float, size_limit: float,
         ``seconds``, ``origin`` ((m2,) input face of each output face), ``per_pass`` (list of
         (faces asked, faces after)).
     """
-    if not min_size > 0:
-        raise ValueError(f"min_size must be > 0 (termination), got {min_size}")
-    if size_limit < 0 or sensitivity < 0:
-        raise ValueError("size_limit and sensitivity must be >= 0")
-    if ids not in ("current", "original"):
-        raise ValueError(f"ids must be 'current' or 'original', got {ids!r}")
+    _check_adaptive(min_size, size_limit, sensitivity, ids)
     t0 = time.perf_counter()
     mesh = _Mesh(V, F)
-    B = barycentric_lattice(control_density)
-    P = len(B)
-    fresh = np.ones(mesh.nf, bool)
-    passes = 0
-    evaluations = 0
-    truncated = False
-    per_pass = []
-    while fresh.any() and passes < max_passes:
-        if mesh.nf >= max_faces:
-            truncated = True
-            break
-        cand = np.flatnonzero(fresh)
-        Fc = mesh.F[cand]
-        longest = _longest(mesh.V, Fc)
-        ok = longest >= min_size
-        cand, Fc, longest = cand[ok], Fc[ok], longest[ok]
-        if not len(cand):
-            break
-        pts = np.einsum("pk,mkc->mpc", B, mesh.V[Fc])
-        fid = mesh.origin[cand] if ids == "original" else cand
-        col = np.asarray(radiance_fn(pts.reshape(-1, 3), np.repeat(fid, P)), np.float64)
-        col = col.reshape(len(cand), P, -1)
-        if col.shape[2] == 1:
-            col = np.repeat(col, 3, axis=2)
-        evaluations += len(cand) * P
-        split, score, _, _ = split_decision(pts, col, min_size=min_size, size_limit=size_limit,
-                                            sensitivity=sensitivity, longest=longest,
-                                            criterion=criterion)
-        targets = cand[split]
-        if not len(targets):
-            break
-        budget = max_faces - mesh.nf
-        if 2 * len(targets) > budget:
-            keep = max(budget // 2, 1)
-            targets = targets[np.argsort(-score[split], kind="stable")[:keep]]
-            truncated = True
-        want = np.zeros(mesh.nf, bool)
-        want[targets] = True
-        fresh = mesh.bisect(want)
-        passes += 1
-        per_pass.append((int(len(targets)), int(mesh.nf)))
+    passes, evaluations, truncated, per_pass = _split_passes(
+        mesh, radiance_fn, min_size=min_size, size_limit=size_limit, sensitivity=sensitivity,
+        control_density=control_density, max_faces=max_faces, ids=ids, max_passes=max_passes,
+        criterion=criterion)
     V2, F2, origin = mesh.arrays()
     stats = {
         "passes": passes, "rounds": mesh.rounds, "splits": mesh.splits, "faces": len(F2),
@@ -398,6 +356,81 @@ def adaptive_subdivide(V, F, radiance_fn, *, min_size: float, size_limit: float,
         "per_pass": per_pass,
     }
     return V2, F2, stats
+
+
+def _split_passes(mesh: _Mesh, radiance_fn, *, min_size, size_limit, sensitivity,
+                  control_density, max_faces, ids, max_passes, criterion):
+    """The passes of :func:`adaptive_subdivide` on ``mesh`` (in place): evaluate the criterion
+    on the faces new since the last pass, bisect those that ask.  Returns ``passes``,
+    ``evaluations``, ``truncated`` and ``per_pass``."""
+    B = barycentric_lattice(control_density)
+    fresh = np.ones(mesh.nf, bool)
+    passes = 0
+    evaluations = 0
+    truncated = False
+    per_pass = []
+    while fresh.any() and passes < max_passes:
+        if mesh.nf >= max_faces:
+            truncated = True
+            break
+        cand, longest = _candidates(mesh, fresh, min_size)
+        if not len(cand):
+            break
+        pts, col = _control_colors(mesh, cand, B, radiance_fn, ids)
+        evaluations += len(cand) * len(B)
+        split, score, _, _ = split_decision(pts, col, min_size=min_size, size_limit=size_limit,
+                                            sensitivity=sensitivity, longest=longest,
+                                            criterion=criterion)
+        targets = cand[split]
+        if not len(targets):
+            break
+        targets, trimmed = _within_budget(targets, score[split], max_faces - mesh.nf)
+        truncated |= trimmed
+        want = np.zeros(mesh.nf, bool)
+        want[targets] = True
+        fresh = mesh.bisect(want)
+        passes += 1
+        per_pass.append((int(len(targets)), int(mesh.nf)))
+    return passes, evaluations, truncated, per_pass
+
+
+def _check_adaptive(min_size, size_limit, sensitivity, ids) -> None:
+    if not min_size > 0:
+        raise ValueError(f"min_size must be > 0 (termination), got {min_size}")
+    if size_limit < 0 or sensitivity < 0:
+        raise ValueError("size_limit and sensitivity must be >= 0")
+    if ids not in ("current", "original"):
+        raise ValueError(f"ids must be 'current' or 'original', got {ids!r}")
+
+
+def _candidates(mesh: _Mesh, fresh: np.ndarray, min_size: float):
+    """The fresh faces that may still be split (longest edge >= ``min_size``), and that edge."""
+    cand = np.flatnonzero(fresh)
+    longest = _longest(mesh.V, mesh.F[cand])
+    ok = longest >= min_size
+    return cand[ok], longest[ok]
+
+
+def _control_colors(mesh: _Mesh, cand: np.ndarray, B: np.ndarray, radiance_fn, ids: str):
+    """Control points (m, P, 3) of faces ``cand`` and their colours (m, P, 3), one
+    ``radiance_fn`` call for all (a one-channel colour is repeated to three)."""
+    P = len(B)
+    pts = np.einsum("pk,mkc->mpc", B, mesh.V[mesh.F[cand]])
+    fid = mesh.origin[cand] if ids == "original" else cand
+    col = np.asarray(radiance_fn(pts.reshape(-1, 3), np.repeat(fid, P)), np.float64)
+    col = col.reshape(len(cand), P, -1)
+    if col.shape[2] == 1:
+        col = np.repeat(col, 3, axis=2)
+    return pts, col
+
+
+def _within_budget(targets: np.ndarray, score: np.ndarray, budget: int):
+    """Trim ``targets`` to the best-scoring ones when splitting all would pass ``budget`` faces;
+    returns them and whether they were trimmed."""
+    if 2 * len(targets) <= budget:
+        return targets, False
+    keep = max(budget // 2, 1)
+    return targets[np.argsort(-score, kind="stable")[:keep]], True
 
 
 def uniform_subdivide(V, F, max_edge: float, max_faces: int = DEFAULT_MAX_FACES):

@@ -434,20 +434,41 @@ def corner_radiance(V, F, shape_index, index, L, side: int = 0, mode: str = "res
     F = np.asarray(F, np.int64)
     N0, A, _ = face_geometry(V, F)
     N = N0 if N is None else np.asarray(N, np.float64)
-    _, _, vals, inv = _corner_classes(index, V, F, N, A, shape_index, L, side, mode, radius,
-                                      crease_angle, min_cos)
+    _, _, vals, inv = corner_classes(index, V, F, N, A, shape_index, L, side, mode, radius,
+                                     crease_angle, min_cos)
     return vals[inv].reshape(len(F), 3, -1)
 
 
-def _corner_classes(index, V, F, N, A, shape_index, L, side, mode, radius, crease_angle,
-                    min_cos):
-    """Distinct (vertex, smoothed corner normal) classes and their values.
+def crease_classes(V, F, N=None, A=None, crease_angle: float = DEFAULT_CREASE_ANGLE):
+    """Split a mesh's vertices at its creases: one class per (vertex, smoothed corner normal).
 
-    Returns ``vertex`` (u,), ``normal`` (u, 3), ``value`` (u, c) of each class and ``inv`` (3 m,)
-    the class of each corner (corner ``3 f + j``).
+    The corner of face ``f`` at vertex ``v`` takes the smoothed normal of the faces incident to
+    ``v`` within ``crease_angle`` of ``f``'s normal (the vertex normal when every incident face
+    is); corners of a vertex with the same smoothed normal share a class, i.e. one copy of the
+    vertex.  Smooth vertices come first (one class each, by vertex), then the crease classes
+    (by vertex and normal).
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) int
+    N, A : (m, 3) unit normals and (m,) areas of the faces, optional
+        Computed from the winding when omitted (back sides: pass ``-N``).
+    crease_angle : float
+        Degrees.
+
+    Returns
+    -------
+    vertex (u,) int, normal (u, 3) float64 of each class, and ``inv`` (3 m,): the class of each
+    corner (corner ``3 f + j``).
     """
-    Ns = -N if side else N
-    CN, smooth = _corner_normals(V, F, Ns, A, crease_angle)
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64)
+    if N is None or A is None:
+        N0, A0, _ = face_geometry(V, F)
+        N = N0 if N is None else np.asarray(N, np.float64)
+        A = A0 if A is None else A
+    CN, smooth = _corner_normals(V, F, N, A, crease_angle)
     v = F.ravel()
     inv = np.empty(len(v), np.int64)
     # smooth corners: one class per vertex (normal = vertex normal)
@@ -464,7 +485,18 @@ def _corner_classes(index, V, F, N, A, shape_index, L, side, mode, radius, creas
         inv[cr] = len(sv) + cinv.ravel()
         cls_v.append(v[cr[cfirst]])
         cls_n.append(CN[cr[cfirst]])
-    cls_v, cls_n = np.concatenate(cls_v), np.concatenate(cls_n)
+    return np.concatenate(cls_v), np.concatenate(cls_n), inv
+
+
+def corner_classes(index, V, F, N, A, shape_index, L, side, mode, radius, crease_angle,
+                   min_cos):
+    """The crease classes of a mesh's corners (:func:`crease_classes`, on ``side``) and the
+    radiance of each.
+
+    Returns ``vertex`` (u,), ``normal`` (u, 3), ``value`` (u, c) of each class and ``inv`` (3 m,)
+    the class of each corner (corner ``3 f + j``).
+    """
+    cls_v, cls_n, inv = crease_classes(V, F, -N if side else N, A, crease_angle)
     vals = index.radiance_at(V[cls_v], cls_n, shape_index, side, L, mode, radius, min_cos)
     vals = np.asarray(vals).reshape(len(cls_v), -1)
     return cls_v, cls_n, vals, inv
@@ -515,8 +547,8 @@ def vertex_radiance(shape, shape_index: int, index, L, side: int = 0, mode: str 
     vn = vertex_normals(V, F, N, A) * sgn
     if mode == "plain" or len(F) == 0:
         return index.radiance_at(V, vn, shape_index, side, L, mode, radius, min_cos)
-    cls_v, _, cval, inv = _corner_classes(index, V, F, N, A, shape_index, L, side, mode,
-                                          radius, crease_angle, min_cos)
+    cls_v, _, cval, inv = corner_classes(index, V, F, N, A, shape_index, L, side, mode,
+                                         radius, crease_angle, min_cos)
     c = cval.shape[1]
     # per vertex: the crease class with the largest total corner angle
     wsum = np.bincount(inv, ang.ravel(), minlength=len(cls_v))

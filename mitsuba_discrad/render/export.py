@@ -13,31 +13,25 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DiscradError
+from ..errors import ParameterError
 
 FORMATS = ("ply", "gltf")
 
 
-def merged_mesh(sol_dir):
-    """Concatenate the solution's display meshes: ``V (n, 3)``, ``F (m, 3)``, ``L (n, 3)``,
-    ``emitting (n,) bool``."""
-    import mitsuba as mi
+def merged_mesh(solution):
+    """Concatenate the solution's display meshes (a :class:`~..solution.format.Solution` or a
+    solution directory): ``V (n, 3)``, ``F (m, 3)``, ``L (n, 3)``, ``emitting (n,) bool``."""
+    from ..solution.format import as_solution
 
-    from ..solution.binding import ATTR_L, shape_files
-    from ..solution.format import read_manifest
-
-    manifest = read_manifest(sol_dir)
-    emitting = set(manifest.get("statistics", {}).get("emitter_ids", []))
+    sol = as_solution(solution)
+    emitting = set(sol.manifest.get("statistics", {}).get("emitter_ids", []))
     Vs, Fs, Ls, Es = [], [], [], []
     offset = 0
-    for sid, path in shape_files(sol_dir).items():
-        m = mi.load_dict({"type": "ply", "filename": str(path)})
-        V = np.array(m.vertex_positions_buffer(), np.float64).reshape(-1, 3)
-        F = np.array(m.faces_buffer(), np.int64).reshape(-1, 3)
-        L = np.array(m.attribute_buffer(ATTR_L), np.float64).reshape(-1, 3)
+    for sid, m in sol.mesh_by_id().items():
+        V = np.asarray(m.V, np.float32).astype(np.float64)
         Vs.append(V)
-        Fs.append(F + offset)
-        Ls.append(L)
+        Fs.append(np.asarray(m.F, np.int64) + offset)
+        Ls.append(np.asarray(m.L, np.float32).astype(np.float64))
         Es.append(np.full(len(V), sid in emitting))
         offset += len(V)
     return np.concatenate(Vs), np.concatenate(Fs), np.concatenate(Ls), np.concatenate(Es)
@@ -56,7 +50,7 @@ def export(sol_dir, out, fmt: str = "ply", exposure: float | None = None) -> dic
     from .images import tonemap
 
     if fmt not in FORMATS:
-        raise DiscradError(f"--format {fmt!r} is not allowed; allowed: {', '.join(FORMATS)}")
+        raise ParameterError("fmt", fmt, f"{fmt!r} is not allowed; allowed: {', '.join(FORMATS)}")
     V, F, L, emitting = merged_mesh(sol_dir)
     exposure = auto_exposure(L, emitting) if exposure is None else float(exposure)
     rgb = tonemap(L[None].astype(np.float32), exposure)[0]

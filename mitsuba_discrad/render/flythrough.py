@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DiscradError
+from ..errors import DiscradError, ParameterError
 
 AXES = ("up", "y")
 
@@ -78,7 +78,7 @@ def orbit_axis(to_world, axis: str = "up") -> np.ndarray:
         return camera_frame(to_world)["up"]
     if axis == "y":
         return np.array([0.0, 1.0, 0.0])
-    raise DiscradError(f"--axis {axis!r} is not allowed; allowed: {', '.join(AXES)}")
+    raise ParameterError("axis", axis, f"{axis!r} is not allowed; allowed: {', '.join(AXES)}")
 
 
 def orbit_poses(to_world, centre, frames: int, axis: str = "up",
@@ -98,9 +98,9 @@ def orbit_poses(to_world, centre, frames: int, axis: str = "up",
         ``frames < 1``, a negative distance, or a camera looking along the axis.
     """
     if frames < 1:
-        raise DiscradError(f"--frames must be >= 1, got {frames}")
+        raise ParameterError("frames", frames, f"must be >= 1, got {frames}")
     if distance is not None and distance < 0:
-        raise DiscradError(f"--distance must be >= 0, got {distance}")
+        raise ParameterError("distance", distance, f"must be >= 0, got {distance}")
     cam = camera_frame(to_world)
     c = np.asarray(centre, dtype=np.float64)
     k = orbit_axis(to_world, axis)
@@ -166,7 +166,7 @@ def render_orbit(scene_model, sol_dir, out_dir, frames: int = 30, kind: str = "d
     from .images import integrator_dict, render_image, tonemap, write_images
 
     if spp < 1:
-        raise DiscradError(f"--spp must be >= 1, got {spp}")
+        raise ParameterError("spp", spp, f"must be >= 1, got {spp}")
     src = scene_model.mi_scene
     sensors = src.sensors()
     if not sensors:

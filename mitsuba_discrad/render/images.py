@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import DiscradError
+from ..errors import DiscradError, ParameterError
+from ..files import read_exr, write_exr  # noqa: F401  (read_exr: part of this module's API)
 
 INTEGRATORS = {"discrad": "discrad", "preview": "discrad_preview", "path": "path"}
 
@@ -23,9 +24,9 @@ def parse_res(res: str | None):
     try:
         w, h = (int(x) for x in res.lower().split("x"))
     except ValueError:
-        raise DiscradError(f"--res expects WxH (e.g. 256x256), got {res!r}") from None
+        raise ParameterError("res", res, f"expects WxH (e.g. 256x256), got {res!r}") from None
     if w < 1 or h < 1 or w * h > 1 << 26:
-        raise DiscradError(f"--res {res!r} is out of range")
+        raise ParameterError("res", res, f"{res!r} is out of range")
     return w, h
 
 
@@ -57,8 +58,8 @@ def make_sensor(mi_scene, res=None, spp: int = 16, seed: int = 0):
 
 def integrator_dict(kind: str, facets: bool = False, max_depth: int | None = None) -> dict:
     if kind not in INTEGRATORS:
-        raise DiscradError(f"--integrator {kind!r} is not allowed; allowed: "
-                           f"{', '.join(INTEGRATORS)}")
+        raise ParameterError("kind", kind, f"{kind!r} is not allowed; allowed: "
+                             f"{', '.join(INTEGRATORS)}")
     d = {"type": INTEGRATORS[kind]}
     if kind == "path":
         d["max_depth"] = -1 if max_depth is None else max_depth
@@ -83,16 +84,19 @@ def render_image(mi_scene, integrator: dict, sensor, spp: int, seed: int = 0) ->
     return np.array(img, dtype=np.float32), seconds
 
 
-def render_solution(scene_model, sol_dir, kind: str = "discrad", spp: int = 16, res=None,
+def render_solution(scene_model, solution, kind: str = "discrad", spp: int = 16, res=None,
                     facets: bool = False, seed: int = 0, max_depth: int | None = None) -> dict:
     """Render a solved scene: substitute the solution's meshes, then render.
+
+    ``solution`` is a :class:`~mitsuba_discrad.solution.format.Solution` (in memory: nothing is
+    read or written) or a solution directory.
 
     Returns ``{"image", "seconds": {"load", "render"}, "spp", "resolution"}``.
     """
     from ..solution.binding import substitute
 
     t0 = time.perf_counter()
-    scene = substitute(scene_model, sol_dir)
+    scene = substitute(scene_model, solution)
     sensor = make_sensor(scene_model.mi_scene, res, spp, seed)
     load = time.perf_counter() - t0
     img, secs = render_image(scene, integrator_dict(kind, facets, max_depth), sensor, spp, seed)
@@ -109,14 +113,13 @@ def tonemap(img: np.ndarray, exposure: float = 1.0) -> np.ndarray:
 
 def write_images(img: np.ndarray, out_exr, bmp: bool = False, exposure: float = 1.0) -> dict:
     """Write ``OUT.exr`` (linear), ``OUT.png`` (tone-mapped sRGB), optionally ``OUT.bmp``."""
-    import mitsuba as mi
     from PIL import Image
 
     out = Path(out_exr)
     if out.suffix.lower() != ".exr":
-        raise DiscradError(f"-o must name an .exr file, got {out}")
+        raise ParameterError("out_exr", out_exr, f"must name an .exr file, got {out}")
     out.parent.mkdir(parents=True, exist_ok=True)
-    mi.Bitmap(np.ascontiguousarray(img, dtype=np.float32)).write(str(out))
+    write_exr(img, out)
     files = {"exr": str(out), "png": str(out.with_suffix(".png"))}
     ldr = Image.fromarray(tonemap(img, exposure))
     ldr.save(files["png"])
@@ -126,7 +129,3 @@ def write_images(img: np.ndarray, out_exr, bmp: bool = False, exposure: float = 
     return files
 
 
-def read_exr(path) -> np.ndarray:
-    import mitsuba as mi
-
-    return np.array(mi.Bitmap(str(path)), dtype=np.float32)[..., :3]

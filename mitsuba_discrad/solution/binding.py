@@ -1,7 +1,7 @@
 """Binding a solution to a Mitsuba scene: per-vertex radiance attributes on the right meshes.
 
-A solution directory holds, for each shape, a display mesh ``shapes/<id>.ply`` (Mitsuba's own PLY
-writer) with two float vertex attributes:
+Each display mesh becomes a Mitsuba mesh with three float vertex attributes (names in
+:mod:`.format`):
 
 * ``vertex_Lin``: the cosine-weighted mean *incident* radiance (irradiance / pi), which a diffuse
   lobe of albedo ``rho`` turns into reflected radiance ``rho * Lin``; the integrators use it, so
@@ -9,51 +9,26 @@ writer) with two float vertex attributes:
 * ``vertex_LinBack``: the same on the back side (two-sided shapes; zero for one-sided ones);
 * ``vertex_color``: the outgoing radiance ``L`` (emission included), for viewers and exports.
 
-Two ways to bind: :func:`substitute` builds a new scene where every solved shape is replaced by its
-display mesh (what ``discrad render`` does: it works with subdivided meshes and analytic shapes);
-:func:`attach` adds the attributes to the meshes of an existing scene (what the integrators do when
-given ``solution=...`` in XML), which needs the scene's meshes to be the solution's meshes: the
-vertex positions must match, else a :class:`SolutionError` says so.
+Two ways to bind, both in memory (a :class:`~.format.Solution`, or a solution directory, which is
+read and checked first): :func:`substitute` builds a new scene where every solved shape is
+replaced by its display mesh (what ``discrad render`` does: it works with subdivided meshes and
+analytic shapes); :func:`attach` adds the attributes to the meshes of an existing scene (what the
+integrators do when given ``solution=...`` in XML), which needs the scene's meshes to be the
+solution's meshes: the vertex positions must match, else a :class:`SolutionError` says so.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-from ..errors import SolutionError
+from ..errors import SceneError, SolutionError
+from ..scene.materials import classify_bsdf
+from .format import ATTR_L, ATTR_LIN, ATTR_LIN_BACK, as_solution, mesh_shape
 
-ATTR_LIN = "vertex_Lin"
-ATTR_LIN_BACK = "vertex_LinBack"
-ATTR_L = "vertex_color"
 NEEDS_RADIANCE = ("diffuse", "plastic", "glossy", "other")
 
 
-def shape_files(sol_dir) -> dict[str, Path]:
-    """``{shape_id: ply path}`` of a checked solution."""
-    from .format import read_manifest
-
-    manifest = read_manifest(sol_dir)
-    d = Path(sol_dir)
-    out = {}
-    for entry in manifest.get("meshes", []):
-        out[entry["id"]] = d / entry["file"]
-    if not out:
-        raise SolutionError(f"the solution in {d} has no display meshes (solve again with this "
-                            f"version of mitsuba-discrad)")
-    return out
-
-
-def _mesh_arrays(path: Path):
-    import mitsuba as mi
-
-    m = mi.load_dict({"type": "ply", "filename": str(path)})
-    V = np.array(m.vertex_positions_buffer(), dtype=np.float64).reshape(-1, 3)
-    return m, V
-
-
-def attach(mi_scene, sol_dir) -> list[str]:
+def attach(mi_scene, solution) -> list[str]:
     """Add the solution's vertex attributes to the scene's meshes (matched by id + positions).
 
     Shapes that already carry ``vertex_Lin`` are left as they are.  Returns the ids bound.
@@ -68,9 +43,9 @@ def attach(mi_scene, sol_dir) -> list[str]:
     """
     import mitsuba as mi
 
-    from ..scene.model import classify_bsdf
-
-    files = shape_files(sol_dir)
+    sol = as_solution(solution)
+    meshes = sol.mesh_by_id()
+    where = sol.path if sol.path is not None else "(in memory)"
     bound = []
     todo = []
     for index, sh in enumerate(mi_scene.shapes()):
@@ -79,19 +54,20 @@ def attach(mi_scene, sol_dir) -> list[str]:
             bound.append(sid)
             continue
         material = classify_bsdf(sh.bsdf())[0]
-        if sid not in files:
+        if sid not in meshes:
             if material in NEEDS_RADIANCE:
                 hint = ("; load the scene with optimize=False: Mitsuba otherwise merges meshes "
                         "and drops their ids" if not sh.id() or sid.startswith("shape-") else "")
                 raise SolutionError(f"shape {sid!r} ({material}) has no radiance in the "
-                                    f"solution {sol_dir}; solutions cover: {sorted(files)}{hint}")
+                                    f"solution {where}; solutions cover: {sorted(meshes)}{hint}")
             continue
         if material not in NEEDS_RADIANCE and sh.emitter() is None:
             continue  # mirrors, glass: the integrators never read their radiance
         if not sh.is_mesh():
             raise SolutionError(f"shape {sid!r} is a {sh.class_name()}, not a mesh: render with "
                                 f"`discrad render`, which substitutes the solution's mesh")
-        m, V = _mesh_arrays(files[sid])
+        m = meshes[sid]
+        V = np.asarray(m.V, np.float32).astype(np.float64)
         Vs = np.array(sh.vertex_positions_buffer(), dtype=np.float64).reshape(-1, 3)
         if Vs.shape != V.shape or np.abs(Vs - V).max() > 1e-5 * (1 + np.abs(V).max()):
             raise SolutionError(
@@ -101,44 +77,41 @@ def attach(mi_scene, sol_dir) -> list[str]:
         todo.append((sh, m))
         bound.append(sid)
     if todo:
-        _check_hash(mi_scene, sol_dir)
+        _check_hash(mi_scene, sol)
     for sh, m in todo:
-        for name in (ATTR_LIN, ATTR_LIN_BACK, ATTR_L):
-            sh.add_attribute(name, 3, mi.Float(np.array(m.attribute_buffer(name))))
+        back = m.Lin_back if m.Lin_back is not None else np.zeros_like(m.Lin)
+        for name, values in ((ATTR_LIN, m.Lin), (ATTR_LIN_BACK, back), (ATTR_L, m.L)):
+            sh.add_attribute(name, 3, mi.Float(np.asarray(values, np.float32).ravel()))
     return bound
 
 
-def _check_hash(mi_scene, sol_dir) -> None:
+def _check_hash(mi_scene, sol) -> None:
     """Refuse a scene whose geometry matches but whose materials or emitters differ."""
-    from ..errors import SceneError
     from ..scene.model import load_scene
-    from .format import read_manifest
 
     try:
         model = load_scene(mi_scene)
     except SceneError:
         return  # not importable as a whole (nothing to compare with): the meshes matched
-    manifest = read_manifest(sol_dir, check_files=False)
-    if manifest.get("scene_hash") != model.hash():
-        raise SolutionError(f"the solution in {sol_dir} was computed for another version of "
-                            f"this scene ({manifest.get('scene')}): the meshes match but the "
+    if sol.manifest.get("scene_hash") != model.hash():
+        where = f"in {sol.path} " if sol.path is not None else ""
+        raise SolutionError(f"the solution {where}was computed for another version of "
+                            f"this scene ({sol.manifest.get('scene')}): the meshes match but the "
                             f"materials or emitters differ; solve this scene again")
 
 
-def substitute(scene_model, sol_dir) -> object:
-    """A new Mitsuba scene: each solved shape replaced by its display mesh (BSDF and area
-    emitter kept), sensors, integrator-independent emitters and everything else kept.
+def scene_dict(scene_model, replace: dict) -> dict:
+    """A ``load_dict`` dictionary of the scene with some shapes replaced.
 
-    Shapes whose radiance is never read (purely specular ones: mirrors, glass; no emitter) keep
-    their own geometry, so that an analytic sphere stays a sphere for the traced reflection and
-    refraction rays instead of becoming a flat-shaded polyhedron.
+    Sensors and emitters that are not area lights are kept; every shape is kept as it is
+    unless the import kept it and ``replace`` maps its model's id to a replacement (a dict or a
+    Mitsuba object).  Shape keys are unique even when ids are missing or repeated.
+
+    Parameters
+    ----------
+    scene_model : SceneModel
+    replace : dict of str -> dict or Mitsuba object
     """
-    import mitsuba as mi
-
-    from .format import read_manifest
-
-    read_manifest(sol_dir, scene=scene_model)
-    files = shape_files(sol_dir)
     src = scene_model.mi_scene
     d = {"type": "scene"}
     for i, sensor in enumerate(src.sensors()):
@@ -146,27 +119,50 @@ def substitute(scene_model, sol_dir) -> object:
     for i, e in enumerate(src.emitters()):
         if e.class_name() != "AreaLight":
             d[f"emitter-{i}"] = e
-    models = {id(m._mi_shape): m for m in scene_model.shapes}  # shapes the import kept
+    models = {id(m.mi_shape): m for m in scene_model.shapes}  # shapes the import kept
     for index, sh in enumerate(src.shapes()):
         model = models.get(id(sh))
-        if model is None:  # a shape the solver left out (not tessellable): keep it as it is
-            d[sh.id() or f"shape-{index}"] = sh
-            continue
-        sid = model.id
-        needs = model.material in NEEDS_RADIANCE or sh.emitter() is not None
-        if sid in files and needs:
-            entry = {"type": "ply", "filename": str(files[sid]), "face_normals": True}
-            if sh.bsdf() is not None:
-                entry["bsdf"] = sh.bsdf()
-            if sh.emitter() is not None:
-                Le = model.mean_Le()
-                entry["emitter"] = {"type": "area", "radiance": {"type": "rgb",
-                                                                 "value": Le.tolist()}}
-            d[sid] = entry
-        else:
-            d[sid if sid else f"shape-{index}"] = sh
+        key = (model.id if model is not None else sh.id()) or f"shape-{index}"
+        if key in d:
+            key = f"{key}-{index}"
+        d[key] = replace.get(model.id, sh) if model is not None else sh
+    return d
+
+
+def load_scene_dict(d: dict):
+    """``mi.load_dict(d, optimize=False)``; a failure is a :class:`SolutionError`."""
+    import mitsuba as mi
+
     try:
         return mi.load_dict(d, optimize=False)
     except Exception as ex:  # noqa: BLE001
         raise SolutionError(f"could not build the scene with the solution's meshes: {ex}") \
             from None
+
+
+def substitute(scene_model, solution) -> object:
+    """A new Mitsuba scene: each solved shape replaced by its display mesh (BSDF and area
+    emitter kept), sensors, integrator-independent emitters and everything else kept.
+
+    ``solution`` is a :class:`~.format.Solution` or a solution directory; either way it must be
+    the solution of ``scene_model`` (scene hash).  Shapes whose radiance is never read (purely
+    specular ones: mirrors, glass; no emitter) keep their own geometry, so that an analytic
+    sphere stays a sphere for the traced reflection and refraction rays instead of becoming a
+    flat-shaded polyhedron.
+    """
+    import mitsuba as mi
+
+    sol = as_solution(solution, scene=scene_model)
+    meshes = sol.mesh_by_id()
+    replace = {}
+    for model in scene_model.shapes:
+        sh = model.mi_shape
+        if model.id not in meshes or not (model.material in NEEDS_RADIANCE
+                                          or sh.emitter() is not None):
+            continue
+        emitter = None
+        if sh.emitter() is not None:
+            emitter = mi.load_dict({"type": "area", "radiance": {
+                "type": "rgb", "value": model.mean_Le().tolist()}})
+        replace[model.id] = mesh_shape(meshes[model.id], sh.bsdf(), emitter)
+    return load_scene_dict(scene_dict(scene_model, replace))

@@ -1,13 +1,17 @@
-"""The on-disk solution: a directory with ``solution.json`` (manifest) and ``elements.npz``.
+"""The solution: an in-memory :class:`Solution`, and its on-disk form, a directory.
 
-Only this module knows the format.  Writes are atomic: everything is written into a temporary
-sibling directory which then replaces the target in one rename, so an interrupted solve leaves
-either the old solution or none, never half of one.  Reading checks the format version, the
-files' SHA-256 and (when a scene is given) the scene hash, and raises :class:`SolutionError`
-otherwise: a mismatched solution gives a clear error, never a wrong picture.
+Only this module knows the files.  A :class:`Solution` is what a solve produced (the manifest,
+the element arrays, the display meshes); rendering binds it to a Mitsuba scene in memory
+(:mod:`.binding`), and it is written to disk only when asked (:meth:`Solution.write`).
 
-``shapes/NNN-<id>.ply``: one display mesh per shape (Mitsuba's PLY: float positions, faces,
-``vertex_Lin`` and ``vertex_color``; see :mod:`.binding`).
+Writes are atomic: everything is written into a temporary sibling directory which then replaces
+the target in one rename, so an interrupted solve leaves either the old solution or none, never
+half of one.  Reading checks the format version, the files' SHA-256 and (when a scene is given)
+the scene hash, and raises :class:`SolutionError` otherwise: a mismatched solution gives a clear
+error, never a wrong picture.
+
+``shapes/NNN-<id>.ply``: one display mesh per shape (Mitsuba's PLY: float positions, faces and
+three float vertex attributes, :data:`ATTR_LIN`, :data:`ATTR_LIN_BACK`, :data:`ATTR_L`).
 
 ``solution.json``::
 
@@ -24,17 +28,167 @@ import json
 import os
 import shutil
 import tempfile
-from dataclasses import asdict
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..display.meshes import DisplayMesh
 from ..errors import SolutionError
+from ..files import jsonable
 
 FORMAT = "mitsuba-discrad-solution"
 VERSION = 1
 MANIFEST = "solution.json"
 ELEMENTS = "elements.npz"
+
+# per-vertex attributes of a display mesh, in files and on bound Mitsuba meshes alike
+ATTR_LIN = "vertex_Lin"  # cosine-weighted mean incident radiance (irradiance / pi), front side
+ATTR_LIN_BACK = "vertex_LinBack"  # the same on the back side (zero for one-sided shapes)
+ATTR_L = "vertex_color"  # outgoing radiance L (emission included), for viewers and exports
+
+
+@dataclass
+class Solution:
+    """A solved scene as the renderers need it, in memory.
+
+    Attributes
+    ----------
+    manifest : dict
+        What ``solution.json`` holds (``files`` only once written or read).
+    meshes : list of DisplayMesh
+        One display mesh per solved shape, in the shapes' order.
+    elements : dict of str -> ndarray, or None
+        The element arrays (``L``, ``p``, ``n``, ``area``, ...); read lazily from disk.
+    path : Path or None
+        The directory it was read from or last written to.
+    """
+
+    manifest: dict
+    meshes: list = field(default_factory=list)
+    elements: dict | None = None
+    path: Path | None = None
+
+    @classmethod
+    def from_result(cls, result, meshes=None, mesh_params=None) -> Solution:
+        """A solution of a :class:`~mitsuba_discrad.solve.pipeline.Result` and its display
+        meshes (:func:`~mitsuba_discrad.display.meshes.display_meshes`); nothing is written."""
+        els = result.elements
+        summary = result.summary()
+        elements = {
+            "L": result.L.astype(np.float32), "p": els.p.astype(np.float32),
+            "n": els.n.astype(np.float32), "area": els.area, "shape": els.shape,
+            "side": els.side, "ijk": els.ijk.astype(np.int32), "rho": els.rho.astype(np.float32),
+            "E": els.E.astype(np.float32),
+            "D": (result.D if result.D is not None else np.zeros_like(result.L)
+                  ).astype(np.float32),
+            "origin": els.grid.origin, "h": np.array(els.grid.h), "dims": els.grid.dims}
+        meshes = list(meshes or [])
+        manifest = {
+            "format": FORMAT, "version": VERSION, "scene": result.scene.source,
+            "scene_hash": result.scene.hash(), "params": asdict(result.params),
+            "statistics": {k: v for k, v in summary.items() if k not in ("shapes",)},
+            "shape_ids": els.shape_ids, "shapes": summary["shapes"],
+            "meshes": [{"id": m.id, "file": f"shapes/{i:03d}-{_safe(m.id)}.ply",
+                        "vertices": int(len(m.V)), "faces": int(len(m.F)), "stats": m.stats}
+                       for i, m in enumerate(meshes)],
+            "mesh_params": asdict(mesh_params) if mesh_params is not None else None,
+        }
+        return cls(manifest, meshes, elements)
+
+    @classmethod
+    def read(cls, sol_dir, scene=None) -> Solution:
+        """Read and check a solution directory (with ``scene``, a SceneModel, its hash too)."""
+        d = Path(sol_dir)
+        manifest = read_manifest(d, scene=scene)
+        meshes = [read_ply(d / e["file"], e["id"], e.get("stats", {}))
+                  for e in manifest.get("meshes", [])]
+        return cls(manifest, meshes, None, d)
+
+    def check_scene(self, scene) -> None:
+        """Refuse a SceneModel that is not the solved one (scene hash)."""
+        if self.manifest.get("scene_hash") != scene.hash():
+            where = f"in {self.path} " if self.path is not None else ""
+            raise SolutionError(f"the solution {where}was computed for another scene (or "
+                                f"another version of it: {self.manifest.get('scene')}); solve "
+                                f"this scene again")
+
+    def mesh_by_id(self) -> dict:
+        """``{shape id: DisplayMesh}``; a solution without meshes is an error."""
+        out = {m.id: m for m in self.meshes}
+        if not out:
+            where = f"in {self.path} " if self.path is not None else ""
+            raise SolutionError(f"the solution {where}has no display meshes (solve again with "
+                                f"this version of mitsuba-discrad)")
+        return out
+
+    def element_arrays(self) -> dict:
+        """The element arrays (read from disk on first use for a solution read from disk)."""
+        if self.elements is None:
+            with np.load(Path(self.path) / ELEMENTS) as z:
+                self.elements = {k: z[k] for k in z.files}
+        return self.elements
+
+    def write(self, out_dir, extra_files: dict | None = None) -> Path:
+        """Write the solution to ``out_dir`` atomically; returns the directory.
+
+        ``extra_files`` maps file names to callables ``f(path)`` that write them.  Every file is
+        hashed into the manifest.
+        """
+        els = self.element_arrays()
+        out = Path(out_dir)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+        os.chmod(tmp, 0o755)
+        try:
+            np.savez_compressed(tmp / ELEMENTS, **els)
+            if self.meshes:
+                (tmp / "shapes").mkdir()
+            for m, entry in zip(self.meshes, self.manifest["meshes"], strict=True):
+                write_ply(m, tmp / entry["file"])
+            for name, writer in (extra_files or {}).items():
+                writer(tmp / name)
+            files = {p.relative_to(tmp).as_posix(): _sha256(p) for p in sorted(tmp.rglob("*"))
+                     if p.is_file()}
+            manifest = dict(self.manifest, files=files)
+            with open(tmp / MANIFEST, "w") as f:
+                json.dump(manifest, f, indent=1, default=jsonable)
+            _swap_in(tmp, out)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        self.manifest, self.path = manifest, out
+        return out
+
+
+def as_solution(solution, scene=None) -> Solution:
+    """A :class:`Solution` given either one or a solution directory (read and checked).
+
+    With ``scene`` (a SceneModel) the scene hash is checked in both cases.
+    """
+    if isinstance(solution, Solution):
+        if scene is not None:
+            solution.check_scene(scene)
+        return solution
+    return Solution.read(solution, scene=scene)
+
+
+def write(result, out_dir, meshes=None, mesh_params=None, extra_files: dict | None = None
+          ) -> Path:
+    """Write a :class:`~mitsuba_discrad.solve.pipeline.Result` (and its display meshes) to
+    ``out_dir`` atomically: ``Solution.from_result(...).write(...)``."""
+    return Solution.from_result(result, meshes, mesh_params).write(out_dir, extra_files)
+
+
+def _swap_in(tmp: Path, out: Path) -> None:
+    """Replace ``out`` by ``tmp`` in one rename (the old one kept aside until then)."""
+    old = None
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        os.replace(out, old)
+    os.replace(tmp, out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def _sha256(path: Path) -> str:
@@ -45,77 +199,8 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def write(result, out_dir, meshes=None, mesh_params=None, extra_files: dict | None = None
-          ) -> Path:
-    """Write a :class:`~mitsuba_discrad.pipeline.Result` to ``out_dir`` atomically.
-
-    ``meshes`` are the display meshes (:func:`.display.display_meshes`), written as
-    ``shapes/<id>.ply``; ``extra_files`` maps file names to callables ``f(path)`` that write them.
-    Every file is hashed into the manifest.
-    """
-    out = Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    os.chmod(tmp, 0o755)
-    try:
-        els = result.elements
-        np.savez_compressed(
-            tmp / ELEMENTS, L=result.L.astype(np.float32), p=els.p.astype(np.float32),
-            n=els.n.astype(np.float32), area=els.area, shape=els.shape, side=els.side,
-            ijk=els.ijk.astype(np.int32), rho=els.rho.astype(np.float32),
-            E=els.E.astype(np.float32),
-            D=(result.D if result.D is not None else np.zeros_like(result.L)).astype(np.float32),
-            origin=els.grid.origin, h=np.array(els.grid.h), dims=els.grid.dims)
-        mesh_entries = []
-        if meshes:
-            from ..display.meshes import write_ply
-
-            (tmp / "shapes").mkdir()
-            for i, m in enumerate(meshes):
-                name = f"shapes/{i:03d}-{_safe(m.id)}.ply"
-                write_ply(m, tmp / name)
-                mesh_entries.append({"id": m.id, "file": name, "vertices": int(len(m.V)),
-                                     "faces": int(len(m.F)), "stats": m.stats})
-        for name, writer in (extra_files or {}).items():
-            writer(tmp / name)
-        files = {p.relative_to(tmp).as_posix(): _sha256(p) for p in sorted(tmp.rglob("*"))
-                 if p.is_file()}
-        summary = result.summary()
-        manifest = {
-            "format": FORMAT, "version": VERSION, "scene": result.scene.source,
-            "scene_hash": result.scene.hash(), "params": asdict(result.params),
-            "statistics": {k: v for k, v in summary.items() if k not in ("shapes",)},
-            "shape_ids": els.shape_ids, "shapes": summary["shapes"], "meshes": mesh_entries,
-            "mesh_params": asdict(mesh_params) if mesh_params is not None else None,
-            "files": files,
-        }
-        with open(tmp / MANIFEST, "w") as f:
-            json.dump(manifest, f, indent=1, default=jsonable)
-        # swap in one rename (keeping the old one aside until the new one is in place)
-        old = None
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            os.replace(out, old)
-        os.replace(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
-
-
 def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)[:60] or "shape"
-
-
-def jsonable(x):
-    """``json.dumps(default=...)`` for numpy scalars and arrays (anything else: its str)."""
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    return str(x)
 
 
 def read_manifest(sol_dir, scene=None, check_files: bool = True) -> dict:
@@ -128,7 +213,7 @@ def read_manifest(sol_dir, scene=None, check_files: bool = True) -> dict:
         manifest = json.loads(mpath.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as ex:
         raise SolutionError(f"corrupt {mpath}: {ex}") from None
-    if manifest.get("format") != FORMAT:
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise SolutionError(f"{mpath} is not a mitsuba-discrad solution")
     if manifest.get("version") != VERSION:
         raise SolutionError(f"{mpath} has format version {manifest.get('version')}; this "
@@ -151,3 +236,58 @@ def read_elements(sol_dir) -> dict:
     read_manifest(sol_dir)
     with np.load(Path(sol_dir) / ELEMENTS) as z:
         return {k: z[k] for k in z.files}
+
+
+def write_ply(mesh: DisplayMesh, path) -> None:
+    """Mitsuba's PLY writer: float positions, faces and the three vertex attributes."""
+    mesh_shape(mesh).write_ply(str(path))
+
+
+def read_ply(path, mesh_id: str, stats: dict | None = None) -> DisplayMesh:
+    """A display mesh back from its PLY file (float64 positions of the stored float32)."""
+    import mitsuba as mi
+
+    try:
+        m = mi.load_dict({"type": "ply", "filename": str(path)})
+    except Exception as ex:  # noqa: BLE001  (Mitsuba raises RuntimeError with its own text)
+        raise SolutionError(f"cannot read the display mesh {path}: {ex}") from None
+    V = np.array(m.vertex_positions_buffer(), dtype=np.float64).reshape(-1, 3)
+    F = np.array(m.faces_buffer(), dtype=np.int64).reshape(-1, 3)
+
+    def attr(name):
+        if not m.has_attribute(name):
+            raise SolutionError(f"the display mesh {path} has no {name} attribute")
+        return np.array(m.attribute_buffer(name), dtype=np.float64).reshape(-1, 3)
+
+    back = attr(ATTR_LIN_BACK)
+    return DisplayMesh(mesh_id, V, F, attr(ATTR_L), attr(ATTR_LIN), dict(stats or {}),
+                       back if np.any(back) else None)
+
+
+def mesh_shape(mesh, bsdf=None, emitter=None):
+    """A Mitsuba mesh of a display mesh, with its three radiance attributes.
+
+    Parameters
+    ----------
+    mesh : DisplayMesh
+        Positions ``V (n, 3)``, faces ``F (m, 3)``, ``L``, ``Lin`` (and ``Lin_back``) ``(n, 3)``.
+    bsdf, emitter : Mitsuba objects, optional
+        Attached to the mesh as they would be in a scene file.
+    """
+    import mitsuba as mi
+
+    props = mi.Properties()
+    if bsdf is not None:
+        props["bsdf"] = bsdf
+    if emitter is not None:
+        props["emitter"] = emitter
+    m = mi.Mesh(mesh.id, len(mesh.V), len(mesh.F), props, has_vertex_normals=False,
+                has_vertex_texcoords=False)
+    p = mi.traverse(m)
+    p["vertex_positions"] = mi.Float(np.asarray(mesh.V, np.float32).ravel())
+    p["faces"] = mi.UInt32(np.asarray(mesh.F, np.uint32).ravel())
+    p.update()
+    back = mesh.Lin_back if mesh.Lin_back is not None else np.zeros_like(mesh.Lin)
+    for name, values in ((ATTR_LIN, mesh.Lin), (ATTR_L, mesh.L), (ATTR_LIN_BACK, back)):
+        m.add_attribute(name, 3, mi.Float(np.asarray(values, np.float32).ravel()))
+    return m

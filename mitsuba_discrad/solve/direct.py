@@ -84,9 +84,6 @@ def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEF
     -------
     (k, 3) float64
     """
-    import drjit as dr
-    import mitsuba as mi
-
     k = len(p)
     out = np.zeros((k, 3))
     if k == 0 or samples <= 0:
@@ -102,61 +99,97 @@ def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEF
         q = stop - start
         idx = np.repeat(np.arange(start, stop), m)
         Uq = np.tile(U, (q, 1))
-
-        def pts(cols, Uq=Uq):
-            return mi.Point2f(*(Uq[:, c].astype(np.float32) for c in cols))
-
-        pp = p[idx]
-        if box is not None:
-            lo, hi = box[0][idx], box[1][idx]
-            x = lo + Uq[:, 4:7] * (hi - lo)
-            pp = x - np.einsum("ij,ij->i", x - pp, n[idx])[:, None] * n[idx]
-        pp = pp + offset * n[idx]
-        it = dr.zeros(mi.Interaction3f, len(idx))
-        it.p = mi.Point3f(*(pp[:, c].astype(np.float32) for c in range(3)))
-        it.n = mi.Normal3f(*(n[idx, c].astype(np.float32) for c in range(3)))
-        frame = mi.Frame3f(it.n)
-        # strategy 1: emitter sampling with our own shadow ray, MIS against cosine sampling
-        ds, spec = mi_scene.sample_emitter_direction(it, pts((0, 1)), False)
-        shadow = it.spawn_ray_to(ds.p)
-        si1 = mi_scene.ray_intersect(shadow, ray_flags=mi.RayFlags.Minimal, coherent=False)
-        cos_e = dr.maximum(dr.dot(it.n, ds.d), 0.0)
-        pdf_c = cos_e / dr.pi
-        w_e = dr.select(ds.delta, 1.0, dr.square(ds.pdf) / (dr.square(ds.pdf) + dr.square(pdf_c)))
-        val = dr.select((ds.pdf > 0) & ~si1.is_valid(), spec * cos_e * w_e, 0.0)
-        # strategy 2: cosine-distributed directions that happen to meet an emitter
-        wo = frame.to_world(mi.warp.square_to_cosine_hemisphere(pts((2, 3))))
-        ray2 = it.spawn_ray(wo)
-        si = mi_scene.ray_intersect(ray2)
-        Le = si.emitter(mi_scene).eval(si)
-        pdf_e = mi_scene.pdf_emitter_direction(it, mi.DirectionSample3f(mi_scene, si, it))
-        pdf_c2 = dr.maximum(dr.dot(it.n, wo), 0.0) / dr.pi
-        w_c = dr.square(pdf_c2) / (dr.square(pdf_c2) + dr.square(pdf_e))
-        val += dr.select(pdf_c2 > 0, Le * dr.pi * w_c, 0.0)
-        if own is not None:
-            # a ray into the sample's hemisphere that meets the sample's own shape, on the
-            # sample's side, from behind, within own[2]: the sample point lies behind its
-            # surface (see ``own``; a ray below the horizon proves nothing: it contributes 0
-            # anyway, and Mitsuba starts it behind the sample's plane)
-            own_ptr = dr.gather(mi.ShapePtr, mi_scene.shapes_dr(),
-                                mi.UInt32(np.asarray(own[0])[idx].astype(np.uint32)))
-            sign = mi.Float(np.where(np.asarray(own[1])[idx] == 1, -1.0, 1.0).astype(np.float32))
-            bad = mi.Bool(False)
-            for hit, d in ((si1, shadow.d), (si, ray2.d)):
-                bad |= (hit.is_valid() & (hit.t < own[2]) & (dr.dot(it.n, d) > 0)
-                        & (sign * dr.dot(hit.n, d) > 0) & (hit.shape == own_ptr))
-            dr.eval(val, bad)
-        arr = np.stack([np.array(val[c]) for c in range(3)], 1).astype(np.float64)
-        arr[~np.isfinite(arr)] = 0.0
-        arr = arr.reshape(q, m, 3)
-        if own is None:
-            out[start:stop] += arr.mean(1)
-            continue
-        good = ~np.array(bad).reshape(q, m)
-        cnt = good.sum(1)
-        mean_good = np.einsum("qm,qmc->qc", good, arr) / np.maximum(cnt, 1)[:, None]
-        out[start:stop] += np.where(cnt[:, None] > 0, mean_good, arr.mean(1))
+        it = _interactions(p, n, idx, Uq, box, offset)
+        val, hits = _mis_estimate(mi_scene, it, Uq)
+        bad = _behind_own(mi_scene, it, hits, own, idx, val) if own is not None else None
+        out[start:stop] += _point_means(val, bad, q, m)
     return out / np.pi
+
+
+def _points2(Uq: np.ndarray, cols):
+    import mitsuba as mi
+
+    return mi.Point2f(*(Uq[:, c].astype(np.float32) for c in cols))
+
+
+def _interactions(p, n, idx, Uq, box, offset: float):
+    """Shadow-ray origins of the samples ``idx`` (into ``p``): spread over the element's box
+    (projected on its plane) when given, lifted by ``offset`` along the normal."""
+    import drjit as dr
+    import mitsuba as mi
+
+    pp = p[idx]
+    if box is not None:
+        lo, hi = box[0][idx], box[1][idx]
+        x = lo + Uq[:, 4:7] * (hi - lo)
+        pp = x - np.einsum("ij,ij->i", x - pp, n[idx])[:, None] * n[idx]
+    pp = pp + offset * n[idx]
+    it = dr.zeros(mi.Interaction3f, len(idx))
+    it.p = mi.Point3f(*(pp[:, c].astype(np.float32) for c in range(3)))
+    it.n = mi.Normal3f(*(n[idx, c].astype(np.float32) for c in range(3)))
+    return it
+
+
+def _mis_estimate(mi_scene, it, Uq):
+    """Emitter sampling and cosine sampling combined by the power heuristic: the estimate of
+    ``integral Le cos V d omega`` per sample (Color3f), and each strategy's (hit, ray direction)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    frame = mi.Frame3f(it.n)
+    # strategy 1: emitter sampling with our own shadow ray, MIS against cosine sampling
+    ds, spec = mi_scene.sample_emitter_direction(it, _points2(Uq, (0, 1)), False)
+    shadow = it.spawn_ray_to(ds.p)
+    si1 = mi_scene.ray_intersect(shadow, ray_flags=mi.RayFlags.Minimal, coherent=False)
+    cos_e = dr.maximum(dr.dot(it.n, ds.d), 0.0)
+    pdf_c = cos_e / dr.pi
+    w_e = dr.select(ds.delta, 1.0, dr.square(ds.pdf) / (dr.square(ds.pdf) + dr.square(pdf_c)))
+    val = dr.select((ds.pdf > 0) & ~si1.is_valid(), spec * cos_e * w_e, 0.0)
+    # strategy 2: cosine-distributed directions that happen to meet an emitter
+    wo = frame.to_world(mi.warp.square_to_cosine_hemisphere(_points2(Uq, (2, 3))))
+    ray2 = it.spawn_ray(wo)
+    si = mi_scene.ray_intersect(ray2)
+    Le = si.emitter(mi_scene).eval(si)
+    pdf_e = mi_scene.pdf_emitter_direction(it, mi.DirectionSample3f(mi_scene, si, it))
+    pdf_c2 = dr.maximum(dr.dot(it.n, wo), 0.0) / dr.pi
+    w_c = dr.square(pdf_c2) / (dr.square(pdf_c2) + dr.square(pdf_e))
+    val += dr.select(pdf_c2 > 0, Le * dr.pi * w_c, 0.0)
+    return val, ((si1, shadow.d), (si, ray2.d))
+
+
+def _behind_own(mi_scene, it, hits, own, idx, val):
+    """Whether each sample point lies behind its own surface (see ``own`` in
+    :func:`direct_irradiance`), evaluated together with ``val``."""
+    import drjit as dr
+    import mitsuba as mi
+
+    # a ray into the sample's hemisphere that meets the sample's own shape, on the
+    # sample's side, from behind, within own[2]: the sample point lies behind its
+    # surface (see ``own``; a ray below the horizon proves nothing: it contributes 0
+    # anyway, and Mitsuba starts it behind the sample's plane)
+    own_ptr = dr.gather(mi.ShapePtr, mi_scene.shapes_dr(),
+                        mi.UInt32(np.asarray(own[0])[idx].astype(np.uint32)))
+    sign = mi.Float(np.where(np.asarray(own[1])[idx] == 1, -1.0, 1.0).astype(np.float32))
+    bad = mi.Bool(False)
+    for hit, d in hits:
+        bad |= (hit.is_valid() & (hit.t < own[2]) & (dr.dot(it.n, d) > 0)
+                & (sign * dr.dot(hit.n, d) > 0) & (hit.shape == own_ptr))
+    dr.eval(val, bad)
+    return bad
+
+
+def _point_means(val, bad, q: int, m: int) -> np.ndarray:
+    """Mean of the ``m`` samples of each of ``q`` points, (q, 3) float64, leaving out the samples
+    behind their surface (``bad``) where any is left."""
+    arr = np.stack([np.array(val[c]) for c in range(3)], 1).astype(np.float64)
+    arr[~np.isfinite(arr)] = 0.0
+    arr = arr.reshape(q, m, 3)
+    if bad is None:
+        return arr.mean(1)
+    good = ~np.array(bad).reshape(q, m)
+    cnt = good.sum(1)
+    mean_good = np.einsum("qm,qmc->qc", good, arr) / np.maximum(cnt, 1)[:, None]
+    return np.where(cnt[:, None] > 0, mean_good, arr.mean(1))
 
 
 def direct_incident(mi_scene, els: Elements, samples: int = DEFAULT_DIRECT_SAMPLES, *,

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DiscradError
+from ..errors import DiscradError, ParameterError
 from ..scene.model import SceneModel, load_scene
 from ..transport import METHODS, Transport
 from ..transport import directions as dirs
@@ -46,8 +46,8 @@ class Params:
 
     def check(self) -> None:
         def bad(key, value, allowed):
-            raise DiscradError(f"--{key.replace('_', '-')} {value!r} is not allowed; "
-                               f"allowed: {', '.join(allowed)}")
+            raise ParameterError(key, value, f"{value!r} is not allowed; "
+                                 f"allowed: {', '.join(allowed)}")
 
         if self.method not in METHODS:
             bad("method", self.method, METHODS)
@@ -58,12 +58,14 @@ class Params:
         if self.nodes not in dirs.NODES:
             bad("nodes", self.nodes, dirs.NODES)
         if self.sphere_radius < 1:
-            raise DiscradError(f"--sphere-radius must be >= 1, got {self.sphere_radius}")
+            raise ParameterError("sphere_radius", self.sphere_radius,
+                                 f"must be >= 1, got {self.sphere_radius}")
         if not self.footprint >= 0:
-            raise DiscradError(f"--footprint must be >= 0 (voxel sizes; 0: off), got "
-                               f"{self.footprint}")
+            raise ParameterError("footprint", self.footprint, f"must be >= 0 (voxel sizes; "
+                                 f"0: off), got {self.footprint}")
         if self.line_spacing <= 0:
-            raise DiscradError(f"--line-spacing must be > 0, got {self.line_spacing}")
+            raise ParameterError("line_spacing", self.line_spacing,
+                                 f"must be > 0, got {self.line_spacing}")
 
 
 @dataclass
@@ -152,18 +154,18 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
 
     need = estimate_bytes(model, params)
     if need > params.max_memory:
-        raise DiscradError(
-            f"this solve needs about {need / 2**30:.1f} GiB (estimate), more than --max-memory "
-            f"{params.max_memory / 2**30:.1f} GiB: lower --resolution or --sphere-radius, or "
-            f"raise --max-memory")
+        raise ParameterError("max_memory", params.max_memory, template=(
+            f"this solve needs about {need / 2**30:.1f} GiB (estimate), more than {{max_memory}} "
+            f"{params.max_memory / 2**30:.1f} GiB: lower {{resolution}} or {{sphere_radius}}, or "
+            f"raise {{max_memory}}"))
     for e in model.emitters:
         if e.type not in ("PointLight", "SpotLight", "ConstantBackgroundEmitter"):
             raise DiscradError(f"emitter type {e.type!r} is not supported by the radiosity "
                                f"solver; supported: area lights, point, spot, constant")
     if params.direct == "discrete" and any(e.type in ("PointLight", "SpotLight")
                                            for e in model.emitters):
-        raise DiscradError("point and spot lights need --direct shoot (they have no surface "
-                           "to be gathered from)")
+        raise ParameterError("direct", params.direct, template="point and spot lights need "
+                             "{direct} shoot (they have no surface to be gathered from)")
 
     if progress:
         progress.stage("voxelise", 1)
@@ -173,6 +175,35 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
     if progress:
         progress.advance(1)
 
+    T = _transport(els, params, progress, seconds)
+
+    D = H = None
+    L_env = _environment_radiance(model)
+    if params.direct == "shoot":
+        if progress:
+            progress.stage("direct light", 1)
+        t = time.perf_counter()
+        H = direct_incident(model.mi_scene, els, params.direct_samples, seed=params.seed,
+                            shapes=[s.mi_shape for s in model.shapes])
+        D = els.rho * H
+        seconds["direct"] = time.perf_counter() - t
+        if progress:
+            progress.advance(1)
+
+    if progress:
+        progress.stage(f"solve ({params.solver})", params.max_iterations)
+    t = time.perf_counter()
+    S = solve(T, els.rho, els.E, solver=params.solver, tol=params.tol,
+              max_iterations=params.max_iterations, L_env=L_env, D=D,
+              progress=(lambda it, r: progress.advance(1, residual=r)) if progress else None)
+    seconds["solve"] = time.perf_counter() - t
+    seconds["total"] = sum(seconds.values())
+    return Result(model, params, els, T, S, D, seconds, H, L_env)
+
+
+def _transport(els: Elements, params: Params, progress, seconds: dict) -> Transport:
+    """The transport of ``params.method`` over the discrete sphere, widened by the receiver
+    footprint; its time goes to ``seconds["transport"]``."""
     full = params.method == "sphere"
     omega, dOmega = dirs.discrete_sphere(params.sphere_radius, half=not full, nodes=params.nodes)
     if progress:
@@ -191,30 +222,14 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
     if params.footprint > 0:
         T = widen(T, els, params.footprint)
     seconds["transport"] = time.perf_counter() - t
+    return T
 
-    D = H = None
+
+def _environment_radiance(model: SceneModel) -> np.ndarray:
+    """Sum of the radiance of the scene's constant environments, (3,) float64."""
     L_env = np.zeros(3)
     for e in model.emitters:
         if e.type == "ConstantBackgroundEmitter":
             L_env += np.broadcast_to(np.asarray(e.params.get("radiance.value", [0.0]),
                                                 float).ravel(), 3)
-    if params.direct == "shoot":
-        if progress:
-            progress.stage("direct light", 1)
-        t = time.perf_counter()
-        H = direct_incident(model.mi_scene, els, params.direct_samples, seed=params.seed,
-                            shapes=[s._mi_shape for s in model.shapes])
-        D = els.rho * H
-        seconds["direct"] = time.perf_counter() - t
-        if progress:
-            progress.advance(1)
-
-    if progress:
-        progress.stage(f"solve ({params.solver})", params.max_iterations)
-    t = time.perf_counter()
-    S = solve(T, els.rho, els.E, solver=params.solver, tol=params.tol,
-              max_iterations=params.max_iterations, L_env=L_env, D=D,
-              progress=(lambda it, r: progress.advance(1, residual=r)) if progress else None)
-    seconds["solve"] = time.perf_counter() - t
-    seconds["total"] = sum(seconds.values())
-    return Result(model, params, els, T, S, D, seconds, H, L_env)
+    return L_env

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import SolverError
+from ..errors import ParameterError, SolverError
 from ..transport import Transport
 
 SOLVERS = ("jacobi", "gauss-seidel")
@@ -211,12 +211,7 @@ def solve(T: Transport, rho: np.ndarray, E: np.ndarray, *, solver: str = "jacobi
     SolverError
         Reflectance >= 1, NaN inputs, bad solver name, or divergence/NaN during the sweeps.
     """
-    if solver not in SOLVERS:
-        raise SolverError(f"unknown solver {solver!r}; allowed: {', '.join(SOLVERS)}")
-    if tol <= 0:
-        raise SolverError(f"--tol must be > 0, got {tol}")
-    if max_iterations < 1:
-        raise SolverError(f"--max-iterations must be >= 1, got {max_iterations}")
+    _check_options(solver, tol, max_iterations)
     check_inputs(rho, E)
     import drjit as dr
     import mitsuba as mi
@@ -236,18 +231,7 @@ def solve(T: Transport, rho: np.ndarray, E: np.ndarray, *, solver: str = "jacobi
     it = 0
     for it in range(1, max_iterations + 1):
         ts = time.perf_counter()
-        if solver == "jacobi":
-            L_new = K.gather(L)
-            dr.eval(L_new)
-        else:
-            L_new = mi.Color3f(L)  # copy; blocks are written into it in place
-            dr.make_opaque(L_new)
-            for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
-                if hi <= lo:
-                    continue
-                part = K.gather(L_new, int(lo), int(hi))
-                dr.scatter(L_new, part, dr.arange(mi.UInt32, int(lo), int(hi)))
-                dr.eval(L_new)
+        L_new = _jacobi_sweep(K, L) if solver == "jacobi" else _gauss_seidel_sweep(K, L, bounds)
         r, mx = _residual(L_new, L)
         sweep_seconds.append(time.perf_counter() - ts)
         L = L_new
@@ -267,3 +251,39 @@ def solve(T: Transport, rho: np.ndarray, E: np.ndarray, *, solver: str = "jacobi
         raise SolverError("the solution contains NaN/inf")
     return Solve(L_np, it, residuals[-1], residuals, time.perf_counter() - t0, solver,
                  converged, sweep_seconds)
+
+
+def _check_options(solver: str, tol: float, max_iterations: int) -> None:
+    if solver not in SOLVERS:
+        raise SolverError(f"unknown solver {solver!r}; allowed: {', '.join(SOLVERS)}")
+    if tol <= 0:
+        raise ParameterError("tol", tol, f"must be > 0, got {tol}")
+    if max_iterations < 1:
+        raise ParameterError("max_iterations", max_iterations,
+                             f"must be >= 1, got {max_iterations}")
+
+
+def _jacobi_sweep(K: _Kernel, L):
+    """``E + rho (A L)`` from the previous sweep's ``L``, a new array."""
+    import drjit as dr
+
+    L_new = K.gather(L)
+    dr.eval(L_new)
+    return L_new
+
+
+def _gauss_seidel_sweep(K: _Kernel, L, bounds: np.ndarray):
+    """One Gauss-Seidel sweep: blocks ``bounds[i]:bounds[i+1]`` updated in order, each reading
+    the values the blocks before it wrote; a copy of ``L``."""
+    import drjit as dr
+    import mitsuba as mi
+
+    L_new = mi.Color3f(L)  # copy; blocks are written into it in place
+    dr.make_opaque(L_new)
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        if hi <= lo:
+            continue
+        part = K.gather(L_new, int(lo), int(hi))
+        dr.scatter(L_new, part, dr.arange(mi.UInt32, int(lo), int(hi)))
+        dr.eval(L_new)
+    return L_new

@@ -30,8 +30,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DiscradError
-from ..scene.model import SceneModel, eval_reflectance
+from ..errors import DiscradError, ParameterError
+from ..scene.materials import eval_reflectance
+from ..scene.model import SceneModel
 
 #: The 26 lattice directions (unit), used to bin facet orientations.
 LATTICE_DIRS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
@@ -65,12 +66,12 @@ class Grid:
             raise DiscradError(f"scene bounding box is degenerate: {bbox.tolist()}")
         if voxel_size is not None:
             if voxel_size <= 0:
-                raise DiscradError(f"--voxel-size must be > 0, got {voxel_size}")
+                raise ParameterError("voxel_size", voxel_size, f"must be > 0, got {voxel_size}")
             h = float(voxel_size)
         else:
             resolution = DEFAULT_RESOLUTION if resolution is None else int(resolution)
             if resolution < 2:
-                raise DiscradError(f"--resolution must be >= 2, got {resolution}")
+                raise ParameterError("resolution", resolution, f"must be >= 2, got {resolution}")
             h = longest / resolution
         dims = np.ceil(extent / h).astype(np.int64) + 2
         origin = bbox[0] - h * (0.5 * (dims * h - extent) / h)
@@ -302,36 +303,9 @@ def voxelize(scene: SceneModel, resolution: int | None = None, voxel_size: float
     delta = grid.h / supersample
     V, F, N, A, fshape, fface = _faces(scene)
     T = V[F]
-    tri, P, bary = sample_faces(T, N, grid.origin + 0.0, delta)
-    if progress:
-        progress("voxelise", 0.5)
-    etri, eP, ebary = sample_edges(T, delta)
-    # area each sample stands for: a scan-conversion sample covers delta^2 / |n_k| of its facet;
-    # edge samples are there for occupancy (no 6-gaps between facets) and carry a token weight;
-    # a facet too small to get any sample is represented by its centroid
-    cos_k = np.abs(N).max(1)
-    w = np.concatenate([delta**2 / cos_k[tri], 1e-3 * delta**2 / cos_k[etri]])
-    tri = np.concatenate([tri, etri])
-    P = np.concatenate([P, eP])
-    bary = np.concatenate([bary, ebary])
-    missing = np.setdiff1d(np.arange(len(F)), tri)
-    if len(missing):
-        tri = np.concatenate([tri, missing])
-        P = np.concatenate([P, T[missing].mean(1)])
-        bary = np.concatenate([bary, np.full((len(missing), 3), 1 / 3)])
-        w = np.concatenate([w, A[missing]])
-    # renormalise so that each facet's samples sum to its exact area
-    w *= (A / np.bincount(tri, weights=w, minlength=len(F)))[tri]
-
-    # voxel of each sample; a sample exactly on a voxel face (a facet edge on a grid plane) goes
-    # to the side of its own facet: nudge it a hair towards the facet's centroid
-    ijk = grid.voxel_of(P + 1e-6 * grid.h * _unit(T[tri].mean(1) - P))
-    np.clip(ijk, 0, grid.dims - 1, out=ijk)
-    vkey = grid.key(ijk)
-    bins = np.argmax(N @ LATTICE_DIRS.T, axis=1)  # orientation bin of each face
+    tri, P, bary, w = _weighted_samples(T, N, A, grid.origin + 0.0, delta, progress)
     S = len(scene.shapes)
-    ekey = (vkey * S + fshape[tri]) * 26 + bins[tri]
-    uniq, inv = np.unique(ekey, return_inverse=True)
+    uniq, inv = _element_keys(grid, T, N, fshape, tri, P, S)
     ne = len(uniq)
 
     def wsum(x):
@@ -342,63 +316,127 @@ def voxelize(scene: SceneModel, resolution: int | None = None, voxel_size: float
     nsum = np.stack([wsum(w * N[tri, c]) for c in range(3)], 1)
     n = nsum / np.maximum(np.linalg.norm(nsum, axis=1, keepdims=True), 1e-300)
     # reflectance and emission: evaluated at the samples (textures are not averaged per face)
-    rho_s = np.zeros((len(tri), 3))
-    E_s = np.zeros((len(tri), 3))
-    gface = fface[tri]
-    for si, s in enumerate(scene.shapes):
-        m = fshape[tri] == si
-        if not m.any():
-            continue
-        rho_s[m] = eval_reflectance(s, gface[m], bary[m]) if s.textured else s.rho[gface[m]]
-        E_s[m] = s.Le[gface[m]]
+    rho_s, E_s = _sample_values(scene, fshape[tri], fface[tri], bary)
     rho = np.stack([wsum(w * rho_s[:, c]) for c in range(3)], 1) / area[:, None]
     E = np.stack([wsum(w * E_s[:, c]) for c in range(3)], 1) / area[:, None]
+    vox = grid.unkey(uniq // (S * 26))
+    bmin, bmax = _element_boxes(grid, T, tri, P, inv, ne, vox, delta)
+    shape = ((uniq // 26) % S).astype(np.int32)
+    obin = uniq % 26
+    side = np.zeros(ne, np.int8)
+    arrays = {"vox": vox, "uniq": uniq, "p": p, "n": n, "area": area, "rho": rho, "E": E,
+              "shape": shape, "obin": obin, "side": side, "bmin": bmin, "bmax": bmax}
+    two = np.array([s.two_sided for s in scene.shapes])[shape]
+    if two.any():
+        arrays = _with_back_sides(arrays, np.nonzero(two)[0])
+    els = _sorted_elements(grid, arrays, S, [s.id for s in scene.shapes])
+    els.seconds = time.perf_counter() - t0
+    els.stats = {"samples": int(len(tri)), "voxels": int(len(np.unique(els.key))),
+                 "resolution": grid.resolution, "voxel_size": grid.h,
+                 "dims": grid.dims.tolist()}
+    if progress:
+        progress("voxelise", 1.0)
+    return els
+
+
+def _weighted_samples(T, N, A, origin, delta, progress=None):
+    """Face and edge samples of every facet with the area each stands for: (tri, P, bary, w).
+
+    A scan-conversion sample covers ``delta^2 / |n_k|`` of its facet; edge samples are there for
+    occupancy (no 6-gaps between facets) and carry a token weight; a facet too small to get any
+    sample is represented by its centroid.  The weights are renormalised so that each facet's
+    samples sum to its exact area.
+    """
+    tri, P, bary = sample_faces(T, N, origin, delta)
+    if progress:
+        progress("voxelise", 0.5)
+    etri, eP, ebary = sample_edges(T, delta)
+    cos_k = np.abs(N).max(1)
+    w = np.concatenate([delta**2 / cos_k[tri], 1e-3 * delta**2 / cos_k[etri]])
+    tri = np.concatenate([tri, etri])
+    P = np.concatenate([P, eP])
+    bary = np.concatenate([bary, ebary])
+    missing = np.setdiff1d(np.arange(len(T)), tri)
+    if len(missing):
+        tri = np.concatenate([tri, missing])
+        P = np.concatenate([P, T[missing].mean(1)])
+        bary = np.concatenate([bary, np.full((len(missing), 3), 1 / 3)])
+        w = np.concatenate([w, A[missing]])
+    w *= (A / np.bincount(tri, weights=w, minlength=len(T)))[tri]
+    return tri, P, bary, w
+
+
+def _element_keys(grid: Grid, T, N, fshape, tri, P, S: int):
+    """Element key of every sample, ``(voxel key * S + shape) * 26 + orientation bin``:
+    the sorted distinct keys and each sample's index into them."""
+    # voxel of each sample; a sample exactly on a voxel face (a facet edge on a grid plane) goes
+    # to the side of its own facet: nudge it a hair towards the facet's centroid
+    ijk = grid.voxel_of(P + 1e-6 * grid.h * _unit(T[tri].mean(1) - P))
+    np.clip(ijk, 0, grid.dims - 1, out=ijk)
+    vkey = grid.key(ijk)
+    bins = np.argmax(N @ LATTICE_DIRS.T, axis=1)  # orientation bin of each face
+    ekey = (vkey * S + fshape[tri]) * 26 + bins[tri]
+    return np.unique(ekey, return_inverse=True)
+
+
+def _sample_values(scene: SceneModel, sshape, sface, bary):
+    """Reflectance and emitted radiance at every sample (shape, face, barycentric), (s, 3) each."""
+    rho_s = np.zeros((len(sshape), 3))
+    E_s = np.zeros((len(sshape), 3))
+    for si, s in enumerate(scene.shapes):
+        m = sshape == si
+        if not m.any():
+            continue
+        rho_s[m] = eval_reflectance(s, sface[m], bary[m]) if s.textured else s.rho[sface[m]]
+        E_s[m] = s.Le[sface[m]]
+    return rho_s, E_s
+
+
+def _element_boxes(grid: Grid, T, tri, P, inv, ne: int, vox, delta: float):
+    """The box of each element's samples, grown by half a sample cell, (ne, 3) min and max.
+
+    A sample stands for a delta-sized patch; the box stays within the voxel and within the
+    bounding boxes of the element's facets (an element must not poke past the edge of its
+    facet, e.g. through the corner of a room).
+    """
     bmin = np.full((ne, 3), np.inf)
     bmax = np.full((ne, 3), -np.inf)
     for c in range(3):
         np.minimum.at(bmin[:, c], inv, P[:, c])
         np.maximum.at(bmax[:, c], inv, P[:, c])
-    # grow the box by half a sample cell (a sample stands for a delta-sized patch), but stay
-    # within the voxel and within the bounding boxes of the element's facets (an element must
-    # not poke past the edge of its facet, e.g. through the corner of a room)
     fmin, fmax = T.min(1)[tri], T.max(1)[tri]
     cmin = np.full((ne, 3), np.inf)
     cmax = np.full((ne, 3), -np.inf)
     for c in range(3):
         np.minimum.at(cmin[:, c], inv, fmin[:, c])
         np.maximum.at(cmax[:, c], inv, fmax[:, c])
-    vox = grid.unkey(uniq // (S * 26))
     lo = grid.origin + vox * grid.h
     grow = (0.5 + abs(SAMPLE_OFFSET - 0.5)) * delta  # reach the voxel faces from any sample
     bmin = np.maximum(np.maximum(bmin - grow, lo), cmin)
     bmax = np.minimum(np.minimum(bmax + grow, lo + grid.h), cmax)
-    shape = ((uniq // 26) % S).astype(np.int32)
-    obin = uniq % 26
-    side = np.zeros(ne, np.int8)
+    return bmin, bmax
 
-    two = np.array([s.two_sided for s in scene.shapes])[shape]
-    if two.any():
-        b = np.nonzero(two)[0]
-        vox = np.concatenate([vox, vox[b]])
-        uniq = np.concatenate([uniq, uniq[b]])
-        p, n = np.concatenate([p, p[b]]), np.concatenate([n, -n[b]])
-        area, rho = np.concatenate([area, area[b]]), np.concatenate([rho, rho[b]])
-        E = np.concatenate([E, np.zeros((len(b), 3))])
-        shape, obin = np.concatenate([shape, shape[b]]), np.concatenate([obin, 25 - obin[b]])
-        side = np.concatenate([side, np.ones(len(b), np.int8)])
-        bmin, bmax = np.concatenate([bmin, bmin[b]]), np.concatenate([bmax, bmax[b]])
-    vkey = uniq // (S * 26)
+
+def _with_back_sides(a: dict, b: np.ndarray) -> dict:
+    """Append a back element (flipped normal and orientation bin, no emission, side 1) for each
+    front element ``b`` of a two-sided shape."""
+    out = {k: np.concatenate([v, v[b]]) for k, v in a.items()}
+    out["n"] = np.concatenate([a["n"], -a["n"][b]])
+    out["E"] = np.concatenate([a["E"], np.zeros((len(b), 3))])
+    out["obin"] = np.concatenate([a["obin"], 25 - a["obin"][b]])
+    out["side"] = np.concatenate([a["side"], np.ones(len(b), np.int8)])
+    return out
+
+
+def _sorted_elements(grid: Grid, a: dict, S: int, shape_ids: list[str]) -> Elements:
+    """:class:`Elements` sorted by (voxel key, shape, orientation bin, side)."""
+    vkey = a["uniq"] // (S * 26)
+    shape, obin, side = a["shape"], a["obin"], a["side"]
     order = np.lexsort((side, obin, shape, vkey))
     group = (shape.astype(np.int64) * 26 + obin) * 2 + side
-    els = Elements(
-        grid=grid, key=vkey[order], ijk=vox[order], p=p[order], n=n[order], area=area[order],
-        rho=rho[order], E=E[order], shape=shape[order], side=side[order], group=group[order],
-        box_min=bmin[order], box_max=bmax[order], shape_ids=[s.id for s in scene.shapes],
+    return Elements(
+        grid=grid, key=vkey[order], ijk=a["vox"][order], p=a["p"][order], n=a["n"][order],
+        area=a["area"][order], rho=a["rho"][order], E=a["E"][order], shape=shape[order],
+        side=side[order], group=group[order], box_min=a["bmin"][order],
+        box_max=a["bmax"][order], shape_ids=shape_ids,
     )
-    els.seconds = time.perf_counter() - t0
-    els.stats = {"samples": int(len(tri)), "voxels": int(len(np.unique(vkey))),
-                 "resolution": grid.resolution, "voxel_size": grid.h,
-                 "dims": grid.dims.tolist()}
-    if progress:
-        progress("voxelise", 1.0)
-    return els

@@ -14,13 +14,13 @@ Writes ``results.json`` beside this file.  Run: ``.venv/bin/python reports/corne
 from __future__ import annotations
 
 import json
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from mitsuba_discrad import load_scene
 from mitsuba_discrad.display.meshes import MeshParams, display_meshes, simple_point_mask
+from mitsuba_discrad.files import write_json
 from mitsuba_discrad.render.images import (
     integrator_dict,
     make_sensor,
@@ -28,7 +28,7 @@ from mitsuba_discrad.render.images import (
     render_solution,
     write_images,
 )
-from mitsuba_discrad.solution import format as solution
+from mitsuba_discrad.solution.format import Solution
 from mitsuba_discrad.solve.pipeline import Params, solve_scene
 
 HERE = Path(__file__).parent
@@ -73,7 +73,6 @@ def main():
     sensor = make_sensor(model.mi_scene, RES, REF_SPP, seed=3)
     ref, _ = render_image(model.mi_scene, integrator_dict("path"), sensor, REF_SPP, 3)
     write_images(ref, HERE / "path.exr")
-    tmp = Path(tempfile.mkdtemp(prefix="discrad-corners-"))
 
     def profile(img):
         lum = img.mean(2)
@@ -93,17 +92,15 @@ def main():
 
     out["corner_ratio"]["path"] = corner_ratio(out["profiles"]["path"])
     for name, mp in SETTINGS.items():
-        meshes = display_meshes(result, mp)
-        d = tmp / name.replace(" ", "_").replace("+", "")
-        solution.write(result, d, meshes, mp)
-        img = render_solution(model, d, "preview", 8, RES)["image"]
+        sol = Solution.from_result(result, display_meshes(result, mp), mp)  # in memory
+        img = render_solution(model, sol, "preview", 8, RES)["image"]
         tag = name.split(" ")[0] + ("-" + name.split(" ")[-1] if "+" in name else "")
         write_images(img, HERE / f"preview-{tag}.exr")
         out["profiles"][name] = profile(img)
         out["corner_ratio"][name] = corner_ratio(out["profiles"][name])
         out["removed_elements"][name] = int(
             (~simple_point_mask(result.elements, mp.simple_points)).sum())
-    (HERE / "results.json").write_text(json.dumps(out, indent=1))
+    write_json(out, HERE / "results.json")
     print(json.dumps(out["corner_ratio"], indent=1))
 
 

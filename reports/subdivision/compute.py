@@ -29,9 +29,7 @@ references are cached in ``~/.cache/mitsuba-discrad``).
 
 from __future__ import annotations
 
-import json
 import sys
-import tempfile
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -42,8 +40,9 @@ from mitsuba_discrad import load_scene
 from mitsuba_discrad.compare.metrics import relmse
 from mitsuba_discrad.compare.references import reference_image
 from mitsuba_discrad.display.meshes import MeshParams, display_meshes
+from mitsuba_discrad.files import write_json
 from mitsuba_discrad.render.images import render_solution, write_images
-from mitsuba_discrad.solution import format as solution
+from mitsuba_discrad.solution.format import Solution
 from mitsuba_discrad.solve.pipeline import Params, solve_scene
 
 HERE = Path(__file__).parent
@@ -74,18 +73,16 @@ def run(scene: str, params: Params | None = None, ladders: dict | None = None,
     ladders = LADDERS if ladders is None else ladders
     model = load_scene(scene)
     result = solve_scene(model, params)
-    tmp = Path(tempfile.mkdtemp(prefix="discrad-subdiv-"))
 
-    def image(mp: MeshParams, tag: str, facets: bool = False):
+    def image(mp: MeshParams, facets: bool = False):
         t0 = time.perf_counter()
         meshes = display_meshes(result, mp)
         secs = time.perf_counter() - t0
-        d = tmp / tag
-        solution.write(result, d, meshes, mp)
-        r = render_solution(model, d, "preview", SPP, RES, seed=SEED, facets=facets)
+        sol = Solution.from_result(result, meshes, mp)  # bound in memory: nothing written
+        r = render_solution(model, sol, "preview", SPP, RES, seed=SEED, facets=facets)
         return r["image"], int(sum(len(m.F) for m in meshes)), secs
 
-    finest, finest_faces, _ = image(MeshParams(mesh="uniform", max_edge=FINEST), "finest")
+    finest, finest_faces, _ = image(MeshParams(mesh="uniform", max_edge=FINEST))
     if stills:
         write_images(finest, HERE / f"{scene}-finest.exr")
     refs = [reference_image(model, REF_SPP, RES, seed=s) for s in (0, 1000)]
@@ -104,7 +101,7 @@ def run(scene: str, params: Params | None = None, ladders: dict | None = None,
 
     rows = []
     for e in UNIFORM:
-        img, faces, secs = image(MeshParams(mesh="uniform", max_edge=e), f"u{e}")
+        img, faces, secs = image(MeshParams(mesh="uniform", max_edge=e))
         images[len(rows)] = img
         rows.append({"mesh": "uniform", "max_edge": e, "faces": faces, "seconds": secs,
                      **errors(img)})
@@ -112,16 +109,16 @@ def run(scene: str, params: Params | None = None, ladders: dict | None = None,
     for label, (fields, ladder) in ladders.items():
         for s in ladder:
             mp = MeshParams(mesh="adaptive", sensitivity=s, min_size=FINEST, **fields)
-            img, faces, secs = image(mp, f"{label}{s}")
+            img, faces, secs = image(mp)
             images[len(rows)] = img
             rows.append({"mesh": label, "sensitivity": s, "params": asdict(mp), "faces": faces,
                          "seconds": secs, **errors(img)})
             print(scene, {k: v for k, v in rows[-1].items() if k != "params"}, file=sys.stderr)
             if stills and (label, s) == STILL:
                 write_images(img, HERE / f"{scene}-adaptive.exr")
-                fimg = image(mp, f"{label}{s}", facets=True)[0]
+                fimg = image(mp, facets=True)[0]
                 write_images(fimg, HERE / f"{scene}-adaptive-facets.exr")
-    img, faces, secs = image(MeshParams(), "default")
+    img, faces, secs = image(MeshParams())
     default = {"mesh": "default", "params": asdict(MeshParams()), "faces": faces,
                "seconds": secs, **errors(img)}
     tested = {label: tested_ratio(rows, images, path, path_var, label) for label in ladders}
@@ -225,7 +222,7 @@ def main():
     for st in studies:
         st["equal_error"] = {f"{a}/{k}": facet_ratio(st["runs"], k, a)
                              for a in st["equal_error_tested"] for k in KEYS}
-    (HERE / "results.json").write_text(json.dumps(studies, indent=1))
+    write_json(studies, HERE / "results.json")
 
 
 if __name__ == "__main__":

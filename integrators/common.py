@@ -1,0 +1,127 @@
+"""What the discrad integrators share (Mitsuba's ``ad/integrators/common.py`` habit).
+
+The checked plugin parameters (:func:`read_params`), the solution binding
+(:class:`SolutionIntegrator`: a solution given in XML is attached to the scene's meshes once),
+the Gouraud-interpolated incident radiance of the side a ray hits (:func:`incident`), and the
+facet overlay (:func:`facet_mask`, lines a given number of pixels wide).
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+from mitsuba_discrad.solution.binding import attach
+from mitsuba_discrad.solution.format import ATTR_LIN, ATTR_LIN_BACK
+
+PARAMS = ("solution", "max_depth", "glossy", "facets", "facet_width", "hide_emitters")
+GLOSSY_MODES = ("trace", "radiosity")
+
+
+def read_params(props, allowed=PARAMS, name="discrad"):
+    """Check the keys of a Mitsuba ``Properties`` object; returns a dict of the values.
+
+    ``name`` is the plugin named in the error messages.
+    """
+    for key in props.keys():
+        if key not in allowed:
+            raise ValueError(f"{name} integrator: unknown parameter {key!r}; allowed: "
+                             f"{', '.join(allowed)}")
+    out = {
+        "solution": props.get("solution", ""),
+        "max_depth": int(props.get("max_depth", 8)),
+        "glossy": props.get("glossy", "trace"),
+        "facets": bool(props.get("facets", False)),
+        "facet_width": float(props.get("facet_width", 1.0)),
+        "hide_emitters": bool(props.get("hide_emitters", False)),
+    }
+    if out["max_depth"] < 1:
+        raise ValueError(f"{name} integrator: max_depth must be >= 1, got {out['max_depth']}")
+    if out["glossy"] not in GLOSSY_MODES:
+        raise ValueError(f"{name} integrator: glossy={out['glossy']!r} is not allowed; "
+                         f"allowed: {', '.join(GLOSSY_MODES)}")
+    if out["facet_width"] <= 0:
+        raise ValueError(f"{name} integrator: facet_width must be > 0, got "
+                         f"{out['facet_width']}")
+    return out
+
+
+def pixel_angle(scene) -> float:
+    """Angle subtended by one pixel of the first sensor (radians), for facet line widths."""
+    sensors = scene.sensors()
+    if not sensors:
+        return 1e-3
+    sensor = sensors[0]
+    params = mi.traverse(sensor)
+    fov = float(params["x_fov"][0]) if "x_fov" in params else 40.0
+    width = int(sensor.film().crop_size()[0])
+    return float(dr.deg2rad(fov)) / max(width, 1)
+
+
+def pixel_footprint(scene, sampler, ray):
+    """Angle (radians) between the rays of neighbouring pixels at this sample.
+
+    Taken from the camera ray's differentials, so it is the footprint of the sensor being
+    rendered (``mi.render(..., sensor=...)`` may use another sensor, at another resolution, than
+    the scene's first).  Mitsuba scales the differentials by ``1 / sqrt(spp)``
+    (``SamplingIntegrator::render_sample``), which is undone here.  Without differentials, the
+    first sensor's :func:`pixel_angle`.
+    """
+    if isinstance(ray, mi.RayDifferential3f) and ray.has_differentials:
+        return dr.norm(ray.d_x - ray.d) * dr.sqrt(mi.Float(sampler.sample_count()))
+    return mi.Float(pixel_angle(scene))
+
+
+def facet_mask(si, width_world):
+    """True where the hit lies within ``width_world`` of an edge of its triangle.
+
+    For meshes without texture coordinates Mitsuba gives barycentric ``uv`` and the edge
+    vectors ``dp_du = p1 - p0``, ``dp_dv = p2 - p0``.
+    """
+    b1, b2 = si.uv.x, si.uv.y
+    b0 = 1.0 - b1 - b2
+    twice_area = dr.norm(dr.cross(si.dp_du, si.dp_dv))
+    d0 = b0 * twice_area / dr.maximum(dr.norm(si.dp_dv - si.dp_du), 1e-12)
+    d1 = b1 * twice_area / dr.maximum(dr.norm(si.dp_dv), 1e-12)
+    d2 = b2 * twice_area / dr.maximum(dr.norm(si.dp_du), 1e-12)
+    return dr.minimum(dr.minimum(d0, d1), d2) < width_world
+
+
+def incident(si, ray, active):
+    """Interpolated incident radiance of the side of the surface the ray hit."""
+    back = dr.dot(si.n, ray.d) > 0
+    front_val = si.shape.eval_attribute_3(ATTR_LIN, si, active & ~back)
+    back_val = si.shape.eval_attribute_3(ATTR_LIN_BACK, si, active & back)
+    return dr.select(back, back_val, front_val)
+
+
+def bsdf_context(mask: int) -> mi.BSDFContext:
+    ctx = mi.BSDFContext()
+    ctx.type_mask = int(mask)
+    return ctx
+
+
+class SolutionIntegrator(mi.SamplingIntegrator):
+    """What both discrad integrators share: the checked parameters and binding a solution."""
+
+    def __init__(self, props, allowed=PARAMS, plugin="discrad"):
+        super().__init__(props)
+        p = read_params(props, allowed, plugin)
+        self.params = p
+        self.solution = p["solution"]
+        self.facets = p["facets"]
+        self.facet_width = p["facet_width"]
+        self.hide_emitters = p["hide_emitters"]
+        self._bound = set()
+
+    def bind(self, scene) -> None:
+        """Attach the solution's radiance to ``scene`` once (:func:`binding.attach`); without
+        a solution the meshes must already carry it (``discrad render`` scenes)."""
+        if id(scene) in self._bound:
+            return
+        if self.solution:
+            attach(scene, self.solution)
+        self._bound.add(id(scene))
+
+    def aov_names(self):
+        return []

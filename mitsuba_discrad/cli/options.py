@@ -1,0 +1,145 @@
+"""Options shared by several ``discrad`` commands, and their conversion to library parameters.
+
+Choice lists and defaults come from the library (its tuples of allowed values, its dataclasses'
+defaults), so a new mode there is a new choice here.
+"""
+
+from __future__ import annotations
+
+import click
+
+from ..display.meshes import MESH_MODES, MeshParams
+from ..display.subdivide import CRITERIA
+from ..display.transfer import MODES as TRANSFER_MODES
+from ..render.images import INTEGRATORS
+from ..solve.direct import DIRECT_MODES
+from ..solve.pipeline import DEFAULT_SPHERE_RADIUS, Params
+from ..solve.sweeps import SOLVERS
+from ..transport import METHODS
+from ..transport.directions import NODES
+from ..voxels.topology import MODES as SIMPLE_POINT_MODES
+from ..voxels.voxelize import DEFAULT_RESOLUTION
+from .app import UserError
+
+#: the integrators that render with a solution (``render``, ``flythrough``)
+SOLUTION_INTEGRATORS = tuple(k for k, plugin in INTEGRATORS.items()
+                             if plugin.startswith("discrad"))
+
+MESH_KEYS = ("mesh", "transfer", "transfer_radius", "simple_points", "min_size", "size_limit",
+             "sensitivity", "criterion", "control_density", "max_edge")
+
+
+def _apply(f, opts):
+    for o in reversed(opts):
+        f = o(f)
+    return f
+
+
+def json_option(f):
+    return click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")(f)
+
+
+def scene_params(f):
+    return click.option("-D", "--define", "defines", multiple=True, metavar="NAME=VALUE",
+                        help="Set an XML $parameter (repeatable), e.g. -D wall_thickness=0.01.")(f)
+
+
+def parse_defines(defines) -> dict:
+    """``("rho=0.8", ...)`` -> ``{"rho": "0.8", ...}`` (the scene's $parameters)."""
+    out = {}
+    for d in defines:
+        if "=" not in d:
+            raise UserError(f"--define expects NAME=VALUE, got {d!r}")
+        k, v = d.split("=", 1)
+        if not k.strip().isidentifier():
+            raise UserError(f"--define expects NAME=VALUE with a parameter name, got {d!r}")
+        out[k.strip()] = v.strip()
+    return out
+
+
+def solve_options(f):
+    """The solve's parameters (:class:`~mitsuba_discrad.solve.pipeline.Params`) as options."""
+    return _apply(f, [
+        click.option("--method", type=click.Choice(METHODS), default=Params.method,
+                     show_default=True, help="Transport: discrete lines (fast) or the seed's "
+                     "per-element rays through the discrete sphere."),
+        click.option("--solver", type=click.Choice(SOLVERS),
+                     default=Params.solver, show_default=True),
+        click.option("--resolution", type=int, default=DEFAULT_RESOLUTION, show_default=True,
+                     help="Voxels along the longest side of the scene's bounding box."),
+        click.option("--voxel-size", type=float, default=None,
+                     help="Voxel edge length (overrides --resolution)."),
+        click.option("--sphere-radius", type=float, default=DEFAULT_SPHERE_RADIUS,
+                     show_default=True, help="Radius R of the discrete sphere (sets the "
+                     "direction count, ~19 R^2 with surfel nodes)."),
+        click.option("--nodes", type=click.Choice(NODES), default=Params.nodes,
+                     show_default=True, help="One direction per outer surfel (centroid) or "
+                     "per sphere voxel (the seed)."),
+        click.option("--direct", type=click.Choice(DIRECT_MODES), default=Params.direct,
+                     show_default=True, help="Direct light shot by emitter sampling, or "
+                     "gathered along the discrete directions like everything else."),
+        click.option("--direct-samples", type=int, default=Params.direct_samples,
+                     show_default=True, help="Emitter samples per element (--direct shoot)."),
+        click.option("--footprint", type=float, default=Params.footprint, show_default=True,
+                     help="Receiver footprint (voxel sizes): each element's gathered indirect "
+                     "light is averaged over a disc of its own plane (less voxel-sized "
+                     "noise, indirect light blurred over the disc); 0: off."),
+        click.option("--tol", type=float, default=Params.tol, show_default=True,
+                     help="Stop when the max relative change between sweeps is below it."),
+        click.option("--max-iterations", type=int, default=Params.max_iterations,
+                     show_default=True),
+        click.option("--max-memory", type=float, default=Params.max_memory / 2**30,
+                     show_default=True, help="Refuse solves estimated to need more (GiB)."),
+    ])
+
+
+def mesh_options(f):
+    """The display meshes' parameters (:class:`~mitsuba_discrad.display.meshes.MeshParams`)."""
+    d = MeshParams()
+    return _apply(f, [
+        click.option("--mesh", type=click.Choice(MESH_MODES), default=d.mesh, show_default=True,
+                     help="Display meshes: adaptive subdivision where radiance varies, uniform "
+                     "subdivision, or the scene's own triangles."),
+        click.option("--transfer", type=click.Choice(TRANSFER_MODES),
+                     default=d.transfer, show_default=True,
+                     help="Vertex radiance from elements of the same shape, side and "
+                     "orientation, or the seed's plain average of all elements around."),
+        click.option("--transfer-radius", type=float, default=d.transfer_radius,
+                     show_default=True,
+                     help="Radius of the averaging kernel around each vertex (voxel sizes)."),
+        click.option("--simple-points", type=click.Choice(SIMPLE_POINT_MODES),
+                     default=d.simple_points, show_default=True,
+                     help="Remove non-visible 26-simple voxels (or all simple voxels) before "
+                     "the vertex transfer (the seed's chapter 4)."),
+        click.option("--min-size", type=float, default=d.min_size, show_default=True,
+                     help="Never split a triangle smaller than this (voxel sizes)."),
+        click.option("--size-limit", type=float, default=d.size_limit, show_default=True,
+                     help="sigma: small/large triangle limit (voxel sizes); 0: all triangles "
+                     "are large (split when s d l > 1)."),
+        click.option("--sensitivity", type=float, default=d.sensitivity, show_default=True,
+                     help="s: the higher, the more splitting."),
+        click.option("--criterion", type=click.Choice(CRITERIA),
+                     default=d.criterion, show_default=True,
+                     help="Split where Gouraud interpolation is wrong, or (the seed's reading) "
+                     "where the control points' colours are far apart."),
+        click.option("--control-density", type=int, default=d.control_density,
+                     show_default=True, help="Control points per triangle edge."),
+        click.option("--max-edge", type=float, default=d.max_edge, show_default=True,
+                     help="Uniform mode: longest edge (voxel sizes)."),
+    ])
+
+
+def make_mesh_params(opts: dict) -> MeshParams:
+    """Pop the mesh options out of ``opts`` into a MeshParams."""
+    return MeshParams(**{k: opts.pop(k) for k in MESH_KEYS})
+
+
+def make_params(method, solver, resolution, voxel_size, sphere_radius, nodes, direct,
+                direct_samples, footprint, tol, max_iterations, max_memory) -> Params:
+    """The solve options as :class:`~mitsuba_discrad.solve.pipeline.Params` (``max_memory``
+    given in GiB)."""
+    return Params(method=method, solver=solver, resolution=resolution, voxel_size=voxel_size,
+                  sphere_radius=sphere_radius, nodes=nodes, direct=direct,
+                  direct_samples=direct_samples, footprint=footprint, tol=tol,
+                  max_iterations=max_iterations,
+                  max_memory=int(max_memory * 2**30))

@@ -1,0 +1,119 @@
+"""``discrad render``, ``flythrough`` and ``export``: pictures and meshes of a solution."""
+
+from __future__ import annotations
+
+import time
+
+import click
+
+from ..render.export import FORMATS
+from ..render.flythrough import AXES
+from .app import Progress, UserError, emit
+from .options import SOLUTION_INTEGRATORS, json_option, parse_defines, scene_params
+
+
+@click.command("render")
+@click.argument("scene")
+@click.option("--solution", "sol_dir", required=True, type=click.Path(file_okay=False),
+              help="Solution directory written by `discrad solve`.")
+@click.option("--integrator", type=click.Choice(SOLUTION_INTEGRATORS), default="discrad",
+              show_default=True, help="The hybrid, or the Z-buffer preview.")
+@click.option("--spp", type=int, default=16, show_default=True)
+@click.option("--res", default=None, metavar="WxH", help="Image size (default: the scene's).")
+@click.option("--facets", is_flag=True, help="Draw the facet edges over the image.")
+@click.option("--max-depth", type=int, default=None, help="Hybrid: longest specular chain.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--bmp", is_flag=True, help="Also write OUT.bmp (the seed's format).")
+@click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
+              help="OUT.exr (linear); OUT.png (tone-mapped) is written beside it.")
+@scene_params
+@json_option
+def render(scene, sol_dir, integrator, spp, res, facets, max_depth, seed, bmp, out, defines,
+           as_json):
+    """Render SCENE with a solution: the hybrid (default) or the preview."""
+    from ..render import images as R
+    from ..scene.model import load_scene
+
+    if spp < 1:
+        raise UserError(f"--spp must be >= 1, got {spp}")
+    t0 = time.perf_counter()
+    model = load_scene(scene, **parse_defines(defines))
+    load = time.perf_counter() - t0
+    r = R.render_solution(model, sol_dir, integrator, spp, R.parse_res(res), facets, seed,
+                          max_depth)
+    files = R.write_images(r["image"], out, bmp)
+    info = {"integrator": integrator, "spp": spp, "resolution": r["resolution"],
+            "seconds": {"load": load + r["seconds"]["load"], "render": r["seconds"]["render"]},
+            "mean": r["image"].reshape(-1, 3).mean(0).tolist(), "files": files}
+
+    def human(o):
+        click.echo(f"{o['integrator']}: {o['resolution'][0]}x{o['resolution'][1]}, {o['spp']} spp, "
+                   f"render {o['seconds']['render']:.2f}s -> {o['files']['exr']}")
+
+    emit(info, as_json, human)
+
+
+@click.command("flythrough")
+@click.argument("scene")
+@click.option("--solution", "sol_dir", required=True, type=click.Path(file_okay=False),
+              help="Solution directory written by `discrad solve` (solved once, for all frames).")
+@click.option("--frames", type=int, default=30, show_default=True,
+              help="Frames of the orbit (360 / FRAMES degrees each).")
+@click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="Directory for frame_000.png, frame_001.png, ...")
+@click.option("--integrator", type=click.Choice(SOLUTION_INTEGRATORS), default="preview",
+              show_default=True, help="The hybrid, or the Z-buffer preview.")
+@click.option("--spp", type=int, default=4, show_default=True)
+@click.option("--res", default=None, metavar="WxH", help="Image size (default: the scene's).")
+@click.option("--axis", type=click.Choice(AXES), default="up", show_default=True,
+              help="Orbit about the camera's up vector or world +y, through the bbox centre.")
+@click.option("--distance", type=float, default=None,
+              help="Distance from the centre (default: the camera's own).")
+@click.option("--facets", is_flag=True, help="Draw the facet edges over the frames.")
+@click.option("--exr", is_flag=True, help="Also write frame_NNN.exr (linear).")
+@click.option("--seed", type=int, default=0, show_default=True)
+@scene_params
+@json_option
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def flythrough(scene, sol_dir, frames, out_dir, integrator, spp, res, axis, distance, facets,
+               exr, seed, defines, as_json, quiet):
+    """Orbit the camera around SCENE and render every frame from ONE solution."""
+    from ..render import flythrough as FT
+    from ..render import images as R
+    from ..scene.model import load_scene
+
+    if frames < 1:
+        raise UserError(f"--frames must be >= 1, got {frames}")
+    if spp < 1:
+        raise UserError(f"--spp must be >= 1, got {spp}")
+    model = load_scene(scene, **parse_defines(defines))
+    with Progress(enabled=not quiet) as prog:
+        prog.stage(f"flythrough ({integrator})", frames)
+        info = FT.render_orbit(model, sol_dir, out_dir, frames, integrator, spp,
+                               R.parse_res(res), axis, distance, seed, exr, facets,
+                               progress=lambda i, s: prog.advance(1, s=float(s)))
+
+    def human(o):
+        click.echo(f"{o['frames']} frames {o['resolution'][0]}x{o['resolution'][1]}, "
+                   f"{o['spp']} spp ({o['integrator']}): {1e3 * o['mean_seconds_per_frame']:.1f} "
+                   f"ms/frame ({1e3 * o['mean_seconds_per_frame_warm']:.1f} without the first) "
+                   f"-> {o['output']}")
+
+    emit(info, as_json, human)
+
+
+@click.command("export")
+@click.argument("sol_dir", type=click.Path(file_okay=False))
+@click.option("--format", "fmt", type=click.Choice(FORMATS), default="ply",
+              show_default=True, help="PLY, or binary glTF (.glb).")
+@click.option("--exposure", type=float, default=None,
+              help="Tone-mapping scale (default: automatic).")
+@click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False))
+@json_option
+def export_cmd(sol_dir, fmt, exposure, out, as_json):
+    """One vertex-coloured mesh of a solution (tone-mapped sRGB colours + linear radiance)."""
+    from ..render.export import export
+
+    info = export(sol_dir, out, fmt, exposure)
+    emit(info, as_json, lambda o: click.echo(
+        f"{o['format']}: {o['vertices']} vertices, {o['faces']} faces -> {o['file']}"))
