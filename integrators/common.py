@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 from mitsuba_discrad.solution.binding import attach
 from mitsuba_discrad.solution.format import ATTR_LIN, ATTR_LIN_BACK
@@ -47,15 +48,30 @@ def read_params(props, allowed=PARAMS, name="discrad"):
 
 
 def pixel_angle(scene) -> float:
-    """Angle subtended by one pixel of the first sensor (radians), for facet line widths."""
+    """Angle subtended by one pixel of the first sensor (radians), for facet line widths;
+    0 for a sensor without a field of view (orthographic: see :func:`pixel_width`)."""
     sensors = scene.sensors()
     if not sensors:
         return 1e-3
     sensor = sensors[0]
     params = mi.traverse(sensor)
+    if "x_fov" not in params and sensor.class_name() == "OrthographicCamera":
+        return 0.0
     fov = float(params["x_fov"][0]) if "x_fov" in params else 40.0
     width = int(sensor.film().crop_size()[0])
     return float(dr.deg2rad(fov)) / max(width, 1)
+
+
+def pixel_width(scene) -> float:
+    """World width of one pixel of the first sensor when it is orthographic (its ``to_world``
+    scales the camera's [-1, 1] image plane), else 0."""
+    sensors = scene.sensors()
+    if not sensors or sensors[0].class_name() != "OrthographicCamera":
+        return 0.0
+    sensor = sensors[0]
+    M = np.array(sensor.world_transform().matrix, dtype=np.float64).reshape(4, 4)
+    width = int(sensor.film().crop_size()[0])
+    return 2.0 * float(np.linalg.norm(M[:3, 0])) / max(width, 1)
 
 
 def pixel_footprint(scene, sampler, ray):
@@ -65,26 +81,47 @@ def pixel_footprint(scene, sampler, ray):
     rendered (``mi.render(..., sensor=...)`` may use another sensor, at another resolution, than
     the scene's first).  Mitsuba scales the differentials by ``1 / sqrt(spp)``
     (``SamplingIntegrator::render_sample``), which is undone here.  Without differentials, the
-    first sensor's :func:`pixel_angle`.
+    first sensor's :func:`pixel_angle`.  Parallel rays (an orthographic camera) have no angle:
+    their footprint is :func:`pixel_offset`, a width.
     """
     if isinstance(ray, mi.RayDifferential3f) and ray.has_differentials:
         return dr.norm(ray.d_x - ray.d) * dr.sqrt(mi.Float(sampler.sample_count()))
     return mi.Float(pixel_angle(scene))
 
 
+def pixel_offset(scene, sampler, ray):
+    """World distance between the origins of neighbouring pixels' rays at this sample (the
+    footprint of an orthographic camera; 0 for rays from one point), from the differentials
+    as :func:`pixel_footprint`; without them the first sensor's :func:`pixel_width`.
+
+    A facet line ``k`` pixels wide at distance ``t`` is ``k * (footprint * t + offset)``.
+    """
+    if isinstance(ray, mi.RayDifferential3f) and ray.has_differentials:
+        return dr.norm(ray.o_x - ray.o) * dr.sqrt(mi.Float(sampler.sample_count()))
+    return mi.Float(pixel_width(scene))
+
+
 def facet_mask(si, width_world):
     """True where the hit lies within ``width_world`` of an edge of its triangle.
 
-    For meshes without texture coordinates Mitsuba gives barycentric ``uv`` and the edge
-    vectors ``dp_du = p1 - p0``, ``dp_dv = p2 - p0``.
+    The distances to the three edges are taken from the triangle's own vertices (the mesh's
+    ``face_indices``/``vertex_position``), not from ``si.uv``/``dp_du``, which are texture
+    coordinates and their tangents on a mesh with texture coordinates.  Hits on shapes that are
+    not meshes are never on an edge.
     """
-    b1, b2 = si.uv.x, si.uv.y
-    b0 = 1.0 - b1 - b2
-    twice_area = dr.norm(dr.cross(si.dp_du, si.dp_dv))
-    d0 = b0 * twice_area / dr.maximum(dr.norm(si.dp_dv - si.dp_du), 1e-12)
-    d1 = b1 * twice_area / dr.maximum(dr.norm(si.dp_dv), 1e-12)
-    d2 = b2 * twice_area / dr.maximum(dr.norm(si.dp_du), 1e-12)
-    return dr.minimum(dr.minimum(d0, d1), d2) < width_world
+    is_mesh = si.is_valid() & si.shape.is_mesh()
+    mesh = mi.MeshPtr(si.shape)
+    fi = mesh.face_indices(si.prim_index, is_mesh)
+    p0 = mesh.vertex_position(fi[0], is_mesh)
+    p1 = mesh.vertex_position(fi[1], is_mesh)
+    p2 = mesh.vertex_position(fi[2], is_mesh)
+
+    def dist(a, b):  # distance from si.p to the line through a and b
+        e = b - a
+        return dr.norm(dr.cross(e, si.p - a)) / dr.maximum(dr.norm(e), 1e-12)
+
+    d = dr.minimum(dr.minimum(dist(p0, p1), dist(p1, p2)), dist(p2, p0))
+    return is_mesh & (d < width_world)
 
 
 def incident(si, ray, active):

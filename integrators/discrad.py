@@ -57,6 +57,7 @@ from mitsuba_discrad.integrators.common import (
     facet_mask,
     incident,
     pixel_footprint,
+    pixel_offset,
 )
 
 
@@ -82,6 +83,7 @@ class DiscradIntegrator(SolutionIntegrator):
         ctx_traced = bsdf_context(traced_mask)
         # half the line on each side of an edge: lines facet_width pixels wide
         facet_width = 0.5 * self.facet_width * pixel_footprint(scene, sampler, ray)
+        facet_offset = 0.5 * self.facet_width * pixel_offset(scene, sampler, ray)
 
         ray = mi.Ray3f(ray)
         L = mi.Spectrum(0.0)
@@ -97,7 +99,7 @@ class DiscradIntegrator(SolutionIntegrator):
             L += dr.select(show_emitter, beta * si.emitter(scene).eval(si), 0.0)
             hit = si.is_valid()
             if self.facets:
-                facet |= (depth == 0) & hit & facet_mask(si, facet_width * si.t)
+                facet |= (depth == 0) & hit & facet_mask(si, facet_width * si.t + facet_offset)
             bsdf = si.bsdf(ray)
             # diffuse part: the radiosity's incident radiance, weighted by the diffuse lobe
             bs_d, w_d = bsdf.sample(ctx_diffuse, si, sampler.next_1d(), sampler.next_2d(), hit)

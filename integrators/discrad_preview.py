@@ -37,6 +37,7 @@ from mitsuba_discrad.integrators.common import (
     facet_mask,
     incident,
     pixel_footprint,
+    pixel_offset,
 )
 
 PARAMS = ("solution", "facets", "facet_width", "hide_emitters")
@@ -61,7 +62,8 @@ class DiscradPreviewIntegrator(SolutionIntegrator):
         if self.facets:
             # lines facet_width pixels wide (half on each side of an edge); misses are no facet
             width = 0.5 * self.facet_width * pixel_footprint(scene, sampler, ray)
-            L = dr.select(hit & facet_mask(si, width * si.t), 0.02 + 0.3 * L, L)
+            offset = 0.5 * self.facet_width * pixel_offset(scene, sampler, ray)
+            L = dr.select(hit & facet_mask(si, width * si.t + offset), 0.02 + 0.3 * L, L)
         return L, mi.Bool(True), []
 
     def to_string(self):

@@ -45,9 +45,8 @@ from mitsuba_discrad.transport.directions import (
     outer_surfels,
     radius_for_count,
     sphere_voxels,
-    surfel_solid_angle,
-    triangle_solid_angle,
 )
+from mitsuba_discrad.transport.solid_angles import surfel_solid_angle, triangle_solid_angle
 
 FOUR_PI = 4.0 * math.pi
 RADII = (1, 1.5, 2, math.sqrt(3), 2.5, 3, 4, 4.5, 6, 7.3, 10, 12, 16)
@@ -373,11 +372,11 @@ def test_fast():
 
 
 def test_module_imports_only_numpy():
-    tree = ast.parse(Path(dirmod.__file__).read_text())
     mods = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            mods.update(a.name.split(".")[0] for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            mods.add((node.module or "").split(".")[0])
-    assert mods <= {"__future__", "functools", "math", "numpy"}, mods
+    for path in (Path(dirmod.__file__), Path(dirmod.__file__).with_name("solid_angles.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                mods.update(a.name.split(".")[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom):
+                mods.add("." * node.level + (node.module or "").split(".")[0])
+    assert mods <= {"__future__", "functools", "math", "numpy", ".solid_angles"}, mods

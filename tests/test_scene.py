@@ -448,7 +448,8 @@ def test_disk(mi, mirror):
         assert s.kind == "Disk" and len(s.F) == seg
         dist = np.linalg.norm(s.V - centre, axis=1)
         assert dist.min() == pytest.approx(0, abs=1e-6)
-        np.testing.assert_allclose(np.sort(dist)[1:], r, rtol=1e-6)  # the ring
+        np.testing.assert_allclose(dist[dist > 1e-9], r, rtol=1e-6)  # the ring (the centre
+        # is one vertex per triangle: Mitsuba's uv = (r, phi / 2 pi) has no single centre value)
         np.testing.assert_allclose((s.V - centre) @ normal, 0, atol=1e-6)  # in the plane
         np.testing.assert_allclose(s.N, np.broadcast_to(normal, s.N.shape), atol=1e-6)
         assert s.area == pytest.approx(seg / 2 * r**2 * math.sin(2 * math.pi / seg), rel=1e-6)

@@ -5,14 +5,16 @@ import time
 import numpy as np
 import pytest
 
-from mitsuba_discrad.display.subdivide import adaptive_subdivide, mesh_edges, uniform_subdivide
-from mitsuba_discrad.display.transfer import (
+from mitsuba_discrad.display.point_radiance import (
     DEFAULT_RADIUS,
     ElementIndex,
-    corner_radiance,
     element_index,
-    face_radiance_fn,
     radiance_at,
+)
+from mitsuba_discrad.display.subdivide import adaptive_subdivide, mesh_edges, uniform_subdivide
+from mitsuba_discrad.display.transfer import (
+    corner_radiance,
+    face_radiance_fn,
     vertex_normals,
     vertex_radiance,
 )

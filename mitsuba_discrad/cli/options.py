@@ -9,8 +9,8 @@ from __future__ import annotations
 import click
 
 from ..display.meshes import MESH_MODES, MeshParams
+from ..display.point_radiance import MODES as TRANSFER_MODES
 from ..display.subdivide import CRITERIA
-from ..display.transfer import MODES as TRANSFER_MODES
 from ..render.images import INTEGRATORS
 from ..solve.direct import DIRECT_MODES
 from ..solve.pipeline import DEFAULT_SPHERE_RADIUS, Params

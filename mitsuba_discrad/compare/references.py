@@ -55,7 +55,8 @@ def default_passes(spp: int, max_passes: int = 16) -> int:
 
 
 def camera_digest(mi_scene) -> str:
-    """Hash of the first sensor's placement and field of view."""
+    """Hash of the first sensor: its class, every traversed value (placement, field of view,
+    clip planes, aperture, ...; film size included) and its film's class and filter."""
     import mitsuba as mi
 
     sensors = mi_scene.sensors()
@@ -63,9 +64,14 @@ def camera_digest(mi_scene) -> str:
         return "no-sensor"
     s = sensors[0]
     params = mi.traverse(s)
-    m = np.array(s.world_transform().matrix, dtype=np.float64).reshape(4, 4)
-    fov = float(params["x_fov"][0]) if "x_fov" in params else 0.0
-    return hashlib.sha256(np.round(m, 9).tobytes() + repr(round(fov, 9)).encode()).hexdigest()
+    h = hashlib.sha256(f"{s.class_name()}|{s.film().class_name()}|"
+                       f"{s.film().rfilter().class_name()}".encode())
+    for key in sorted(params.keys()):
+        value = params[key]
+        value = value.matrix if hasattr(value, "matrix") else value
+        h.update(key.encode())
+        h.update(np.round(np.array(value, dtype=np.float64).ravel(), 9).tobytes())
+    return h.hexdigest()
 
 
 def reference_key(scene_model, spp: int, res, passes: int, seed: int) -> str:

@@ -11,6 +11,10 @@ For every shape that takes part in the light transport, the seed's display stage
 3. give each vertex the radiance of the elements around it (:func:`.transfer.vertex_radiance`,
    restricted to the same shape/side/orientation by default, the seed's plain average optionally).
 
+Texture coordinates and shading normals (where the shape has them) are interpolated at the
+display mesh's corners from the scene's faces, vertices split at texture seams
+(:func:`with_vertex_attributes`), so that the hybrid evaluates textures at the true ``uv``.
+
 Two per-vertex quantities are transferred: the outgoing radiance ``L`` (emission included) and
 the cosine-weighted mean incident radiance ``Lin`` (irradiance / pi), which the integrators
 multiply by the BSDF's diffuse weight at the hit point.
@@ -24,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import subdivide, transfer
-from .transfer import DEFAULT_RADIUS
+from .point_radiance import DEFAULT_MIN_COS, DEFAULT_RADIUS, ElementIndex
 
 MESH_MODES = ("adaptive", "uniform", "original")
 
@@ -58,6 +62,8 @@ class DisplayMesh:
     Lin: np.ndarray  # (n, 3) incident radiance (irradiance / pi)
     stats: dict = field(default_factory=dict)
     Lin_back: np.ndarray | None = None  # (n, 3) same, on the back side (two-sided shapes)
+    uv: np.ndarray | None = None  # (n, 2) texture coordinates (when the shape has them)
+    normals: np.ndarray | None = None  # (n, 3) unit shading normals (when the shape has them)
 
 
 def display_meshes(result, params: MeshParams | None = None, progress=None) -> list[DisplayMesh]:
@@ -76,8 +82,8 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
     els = result.elements
     h = els.grid.h
     keep = simple_point_mask(els, params.simple_points)
-    index = transfer.ElementIndex(els.p[keep], els.n[keep], els.area[keep], els.shape[keep],
-                                  els.side[keep], h)
+    index = ElementIndex(els.p[keep], els.n[keep], els.area[keep], els.shape[keep],
+                         els.side[keep], h)
     L = result.L[keep]
     Lin = result.Lin[keep]
     both = np.concatenate([L, Lin], axis=1)
@@ -92,9 +98,11 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
         t0 = time.perf_counter()
         V, F = shape.V, shape.F
         stats = {"input_faces": int(len(F))}
+        origin = np.arange(len(F))
         if params.mesh == "uniform":
             Vw, Fw, _ = subdivide.weld_vertices(V, F)
-            V, F = subdivide.uniform_subdivide(Vw, Fw, params.max_edge * h, params.max_faces)[:2]
+            V, F, st = subdivide.uniform_subdivide(Vw, Fw, params.max_edge * h, params.max_faces)
+            origin = st["origin"]
         elif params.mesh == "adaptive":
             Vw, Fw, _ = subdivide.weld_vertices(V, F)
             fn = transfer.face_radiance_fn(si, shape.N, index, L, 0, params.transfer,
@@ -106,6 +114,7 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
                 control_density=params.control_density, max_faces=params.max_faces,
                 ids="original", criterion=params.criterion)
             stats.update({k: v for k, v in st.items() if np.isscalar(v)})
+            origin = st["origin"]
         if params.mesh == "original":
             # keep the scene's own vertices (so that the solution can be attached to the
             # scene's meshes from XML): one value per vertex, no crease split
@@ -118,14 +127,53 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
             V, F, vals, back = crease_split(V, F, si, index, both, params.transfer,
                                             two_sided=shape.two_sided,
                                             radius=params.transfer_radius)
+        uv, normals = shape.uv, getattr(shape, "vertex_normals", None)
+        if params.mesh != "original":
+            V, F, vals, back, uv, normals = with_vertex_attributes(shape, V, F, vals, back,
+                                                                   origin)
         stats["faces"] = int(len(F))
         stats["seconds"] = time.perf_counter() - t0
         out.append(DisplayMesh(shape.id, np.asarray(V, np.float64), np.asarray(F, np.int64),
                                vals[:, :3], vals[:, 3:], stats,
-                               back[:, 3:] if back is not None else None))
+                               back[:, 3:] if back is not None else None, uv, normals))
         if progress:
             progress(shape.id)
     return out
+
+
+def with_vertex_attributes(shape, V, F, vals, back, origin):
+    """The display mesh with the shape's texture coordinates and shading normals: each
+    corner's ``uv`` (normal) is its barycentric interpolation in the scene's face it descends
+    from (``origin``), and vertices are split where faces disagree (texture seams, which welding
+    merged; normals at creases).
+
+    Returns ``V``, ``F``, ``vals``, ``back`` (None stays None), ``uv (n2, 2)`` and
+    ``normals (n2, 3)`` (each None when the shape has none).
+    """
+    uv, normals = shape.uv, getattr(shape, "vertex_normals", None)
+    attrs = [a for a in (uv, normals) if a is not None]
+    if not attrs:
+        return V, F, vals, back, None, None
+    B = subdivide.corner_barycentrics(shape.V, shape.F, V, F, origin)
+    corners = subdivide.corner_values(np.concatenate(attrs, axis=1), shape.F, origin, B)
+    vid, F, out = subdivide.split_by_corner_values(F, corners)
+    if uv is not None:
+        uv, out = out[:, :2], out[:, 2:]
+    if normals is not None:
+        normals = out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
+    V = np.asarray(V)[vid]
+    return V, F, vals[vid], back[vid] if back is not None else None, uv, normals
+
+
+def with_texcoords(shape, V, F, vals, back, origin):
+    """:func:`with_vertex_attributes` for the texture coordinates alone (normals not carried).
+
+    Returns ``V``, ``F``, ``vals``, ``back`` and ``uv``.
+    """
+    from types import SimpleNamespace
+
+    only_uv = SimpleNamespace(V=shape.V, F=shape.F, uv=shape.uv, vertex_normals=None)
+    return with_vertex_attributes(only_uv, V, F, vals, back, origin)[:5]
 
 
 def simple_point_mask(els, mode: str = "keep") -> np.ndarray:
@@ -163,7 +211,7 @@ def simple_point_mask(els, mode: str = "keep") -> np.ndarray:
 
 
 def crease_split(V, F, shape_index, index, values, mode="restricted", two_sided=False,
-                 radius: float = transfer.DEFAULT_RADIUS):
+                 radius: float = DEFAULT_RADIUS):
     """Vertex values for Gouraud shading, with vertices split where the surface creases.
 
     A vertex shared by faces of very different orientation (a box's edge) cannot carry one
@@ -187,10 +235,10 @@ def crease_split(V, F, shape_index, index, values, mode="restricted", two_sided=
     N, A, _ = transfer.face_geometry(V, F)
     cls_v, CN, vals, inv = transfer.corner_classes(
         index, V, F, N, A, shape_index, values, 0, mode, radius,
-        transfer.DEFAULT_CREASE_ANGLE, transfer.DEFAULT_MIN_COS)
+        transfer.DEFAULT_CREASE_ANGLE, DEFAULT_MIN_COS)
     back = None
     if two_sided:
         back = np.asarray(index.radiance_at(V[cls_v], -CN, shape_index, 1, values, mode,
-                                            radius, transfer.DEFAULT_MIN_COS))
+                                            radius, DEFAULT_MIN_COS))
         back = back.reshape(len(cls_v), -1)
     return V[cls_v], inv.reshape(-1, 3), vals, back

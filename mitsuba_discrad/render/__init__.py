@@ -1,0 +1,3 @@
+"""The render stage: images of a solution.  :mod:`.images` renders (hybrid, preview or path) and
+writes EXR/PNG, :mod:`.flythrough` renders camera orbits from one solve, :mod:`.export` writes
+one vertex-coloured mesh (PLY, glTF)."""

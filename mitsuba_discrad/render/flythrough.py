@@ -126,24 +126,27 @@ def orbit_poses(to_world, centre, frames: int, axis: str = "up",
 
 
 def make_sensor_at(mi_scene, to_world, res=None, spp: int = 16, seed: int = 0):
-    """A perspective sensor like the scene's first one (fov, clip planes, film size unless
-    ``res``), placed at ``to_world`` (4x4)."""
-    import mitsuba as mi
-
+    """A sensor like the scene's first one (its type, parameters and film, the film size
+    unless ``res``; see :func:`.images.make_sensor`), placed at ``to_world`` (4x4)."""
     from .images import make_sensor
 
-    base = make_sensor(mi_scene, res, spp, seed)  # checks: a sensor exists, it is perspective
-    params = mi.traverse(base)
-    size = base.film().crop_size()
-    return mi.load_dict({
-        "type": "perspective", "fov": float(params["x_fov"][0]), "fov_axis": "x",
-        "to_world": mi.ScalarTransform4f(np.asarray(to_world, np.float64).tolist()),
-        "near_clip": float(params["near_clip"]) if "near_clip" in params else 1e-2,
-        "far_clip": float(params["far_clip"]) if "far_clip" in params else 1e4,
-        "film": {"type": "hdrfilm", "width": int(size[0]), "height": int(size[1]),
-                 "rfilter": {"type": "box"}, "pixel_format": "rgb"},
-        "sampler": {"type": "independent", "sample_count": int(spp), "seed": int(seed)},
-    })
+    return make_sensor(mi_scene, res, spp, seed, to_world=to_world)
+
+
+def camera_scale(to_world) -> np.ndarray:
+    """The 4x4 scale that ``to_world`` applies in the camera's own frame (its column norms,
+    the first negative for a mirroring matrix), identity when it has none.
+
+    An orthographic camera's ``to_world`` scale is its extent: the orbit's ``look_at`` poses
+    are multiplied by it so that the frames show what the camera shows.
+    """
+    M = np.asarray(to_world, dtype=np.float64).reshape(4, 4)
+    s = np.linalg.norm(M[:3, :3], axis=0)
+    if np.linalg.det(M[:3, :3]) < 0:
+        s[0] = -s[0]
+    if np.allclose(s, 1.0, rtol=0.0, atol=1e-6):
+        return np.eye(4)
+    return np.diag([*s, 1.0])
 
 
 def render_orbit(scene_model, sol_dir, out_dir, frames: int = 30, kind: str = "discrad",
@@ -174,6 +177,7 @@ def render_orbit(scene_model, sol_dir, out_dir, frames: int = 30, kind: str = "d
     to_world = np.array(sensors[0].world_transform().matrix, dtype=np.float64).reshape(4, 4)
     centre = scene_model.bbox.mean(0)
     poses = orbit_poses(to_world, centre, frames, axis, distance)
+    scale = camera_scale(to_world)
     t0 = time.perf_counter()
     scene = substitute(scene_model, sol_dir)
     load = time.perf_counter() - t0
@@ -183,7 +187,7 @@ def render_orbit(scene_model, sol_dir, out_dir, frames: int = 30, kind: str = "d
     seconds, files, means = [], [], []
     resolution = None
     for i, M in enumerate(poses):
-        sensor = make_sensor_at(src, M, res, spp, seed)
+        sensor = make_sensor_at(src, M @ scale, res, spp, seed)
         img, secs = render_image(scene, integ, sensor, spp, seed)
         seconds.append(secs)
         means.append(img.reshape(-1, 3).mean(0).tolist())

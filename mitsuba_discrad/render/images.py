@@ -30,30 +30,90 @@ def parse_res(res: str | None):
     return w, h
 
 
-def make_sensor(mi_scene, res=None, spp: int = 16, seed: int = 0):
-    """A copy of the scene's first (perspective) sensor at resolution ``res`` with ``spp``."""
+#: Mitsuba sensor classes that :func:`make_sensor` can rebuild (re-size, move), by plugin name.
+SENSOR_PLUGINS = {"PerspectiveCamera": "perspective", "ThinLensCamera": "thinlens",
+                  "OrthographicCamera": "orthographic"}
+#: Film classes that can be rebuilt at another size.
+FILM_PLUGINS = {"HDRFilm": "hdrfilm"}
+
+
+def make_sensor(mi_scene, res=None, spp: int = 16, seed: int = 0, to_world=None):
+    """The scene's first sensor, of its own type and film, at resolution ``res``.
+
+    A perspective, thin-lens or orthographic camera on an ``hdrfilm`` is rebuilt as a new
+    sensor (nothing the scene holds is changed): same plugin, every traversed parameter
+    (field of view, clip planes, aperture, focus distance, principal point, shutter), the
+    film's pixel format, reconstruction filter, crop window (unless ``res`` is given) and a
+    clone of its sampler; ``res`` changes only the film size, ``to_world`` (4x4) the placement.
+    Another sensor or film is returned as the scene has it, which needs ``res`` to be None or
+    its own size and ``to_world`` None.  ``spp`` and ``seed`` are given to ``mi.render``
+    (:func:`render_image`), which overrides the sampler's.
+
+    Raises
+    ------
+    DiscradError
+        The scene has no sensor, or ``res``/``to_world`` asks to re-frame a sensor that cannot
+        be rebuilt.
+    """
     import mitsuba as mi
 
     sensors = mi_scene.sensors()
     if not sensors:
         raise DiscradError("the scene has no sensor (camera) to render from")
     s = sensors[0]
-    params = mi.traverse(s)
-    if "x_fov" not in params:
-        raise DiscradError(f"only perspective sensors can be re-framed; this scene's sensor is "
-                           f"{s.class_name()}")
-    size = s.film().crop_size()
-    w, h = res if res is not None else (int(size[0]), int(size[1]))
-    return mi.load_dict({
-        "type": "perspective", "fov": float(params["x_fov"][0]), "fov_axis": "x",
-        "to_world": mi.ScalarTransform4f(
-            np.array(s.world_transform().matrix, dtype=np.float64).reshape(4, 4).tolist()),
-        "near_clip": float(params["near_clip"]) if "near_clip" in params else 1e-2,
-        "far_clip": float(params["far_clip"]) if "far_clip" in params else 1e4,
-        "film": {"type": "hdrfilm", "width": int(w), "height": int(h),
-                 "rfilter": {"type": "box"}, "pixel_format": "rgb"},
-        "sampler": {"type": "independent", "sample_count": int(spp), "seed": int(seed)},
-    })
+    film = s.film()
+    size = (int(film.size()[0]), int(film.size()[1]))
+    if s.class_name() not in SENSOR_PLUGINS or film.class_name() not in FILM_PLUGINS:
+        if (res is None or tuple(res) == size) and to_world is None:
+            return s
+        raise DiscradError(f"only {', '.join(SENSOR_PLUGINS.values())} sensors on an hdrfilm "
+                           f"can be re-framed (res, placement); this scene's sensor is "
+                           f"{s.class_name()} on {film.class_name()}")
+    if to_world is None:
+        to_world = np.array(s.world_transform().matrix, dtype=np.float64).reshape(4, 4)
+    d = _sensor_values(mi.traverse(s))
+    d.update({"type": SENSOR_PLUGINS[s.class_name()],
+              "to_world": mi.ScalarTransform4f(np.asarray(to_world, np.float64).tolist()),
+              "film": _film_dict(film, res), "sampler": s.sampler().clone()})
+    return mi.load_dict(d)
+
+
+def _sensor_values(params) -> dict:
+    """A sensor's traversed scalar parameters as ``load_dict`` properties (``x_fov`` becomes
+    ``fov`` along x, ``shutter_open_time`` becomes ``shutter_close``)."""
+    d = {}
+    for key in params.keys():
+        if key.startswith("film.") or key == "to_world":
+            continue
+        v = params[key]
+        v = float(v[0]) if hasattr(v, "__len__") else float(v)
+        if key == "x_fov":
+            d.update(fov=v, fov_axis="x")
+        elif key == "shutter_open_time":
+            d["shutter_close"] = float(params["shutter_open"]) + v
+        else:
+            d[key] = v
+    return d
+
+
+def _film_dict(film, res) -> dict:
+    """A ``load_dict`` film like ``film`` (pixel format, filter, border, crop unless ``res``)
+    of size ``res`` (default: its own)."""
+    import re
+
+    text = str(film)
+    fmt = re.search(r"pixel_format = (\w+)", text)
+    border = re.search(r"sample_border = (\w+)", text)
+    size = (int(film.size()[0]), int(film.size()[1]))
+    w, h = (int(res[0]), int(res[1])) if res is not None else size
+    d = {"type": FILM_PLUGINS[film.class_name()], "width": w, "height": h,
+         "rfilter": film.rfilter(), "pixel_format": fmt.group(1) if fmt else "rgb",
+         "sample_border": bool(border and border.group(1) not in ("0", "false"))}
+    crop, offset = film.crop_size(), film.crop_offset()
+    if res is None and (int(crop[0]), int(crop[1])) != size:
+        d.update(crop_offset_x=int(offset[0]), crop_offset_y=int(offset[1]),
+                 crop_width=int(crop[0]), crop_height=int(crop[1]))
+    return d
 
 
 def integrator_dict(kind: str, facets: bool = False, max_depth: int | None = None) -> dict:
@@ -81,7 +141,17 @@ def render_image(mi_scene, integrator: dict, sensor, spp: int, seed: int = 0) ->
     dr.eval(img)
     dr.sync_thread()
     seconds = time.perf_counter() - t0
-    return np.array(img, dtype=np.float32), seconds
+    return as_rgb(np.array(img, dtype=np.float32)), seconds
+
+
+def as_rgb(img: np.ndarray) -> np.ndarray:
+    """A film's image as (h, w, 3): alpha (and any further channel) dropped, one channel
+    (luminance) repeated."""
+    if img.ndim == 2:
+        img = img[..., None]
+    if img.shape[2] == 1:
+        return np.repeat(img, 3, axis=2)
+    return np.ascontiguousarray(img[..., :3])
 
 
 def render_solution(scene_model, solution, kind: str = "discrad", spp: int = 16, res=None,

@@ -17,19 +17,132 @@ The reflectance ``rho`` the solver uses is the BSDF's diffuse reflectance (Mitsu
 :func:`eval_reflectance`); ``delta`` and ``none`` reflect nothing diffusely; for ``plastic`` and
 ``glossy`` it is scaled to the BSDF's whole hemispherical albedo (:func:`albedo`), so that the
 radiosity, which can only move light diffusely, neither loses nor creates energy.
+
+``bumpmap`` and ``normalmap`` only tilt the shading frame: the radiosity takes their nested BSDF
+(:func:`radiosity_bsdf`), the hybrid integrator samples the whole BSDF (bump included) at the
+true ``uv`` of each hit.  A bump texture Mitsuba cannot differentiate (anything but a bitmap:
+``Texture::eval_1_grad`` not implemented) is refused at import (:func:`check_bsdf`).
+
+Per Mitsuba BSDF, what the radiosity takes (``rho`` of its elements) and what the hybrid
+integrator traces (the rest of the BSDF is Mitsuba's own, sampled at the hit):
+
+===================  =========  ==========================================  ======================
+BSDF                 class      radiosity (``rho``)                         traced by the hybrid
+===================  =========  ==========================================  ======================
+``diffuse``          diffuse    the reflectance (textured: at each sample)  nothing
+``twosided``         nested's   the nested BSDF's rule, on both sides       the nested's
+``plastic``          plastic    base scaled to the whole albedo             the specular coat
+``roughplastic``     glossy     base scaled to the whole albedo             the glossy coat
+``conductor``        delta      nothing (black)                             the mirror reflection
+``roughconductor``   glossy     the whole albedo                            the glossy lobe
+``dielectric``       delta      nothing (black)                             reflection/refraction
+``roughdielectric``  glossy     the whole albedo (transmission included)    both glossy lobes
+``thindielectric``   delta      nothing (black)                             reflection/transmission
+``blendbsdf``        by flags   its diffuse part, scaled to whole albedo    its delta/glossy parts
+``mask``             by flags   the nested's (opaque: opacity ignored)      the see-through part
+``bumpmap``          nested's   the nested BSDF (no bump)                   nested, bump at true uv
+``normalmap``        nested's   the nested BSDF (no normal map)             nested, map at true uv
+``principled``       glossy     the whole albedo                            its glossy lobes
+``measured``         glossy     the whole albedo                            the measured lobe
+===================  =========  ==========================================  ======================
+
+With ``glossy=radiosity`` the hybrid treats glossy lobes as diffuse too (the radiosity's incident
+radiance weighted by them).  A surface is *textured* (reflectance evaluated at every sample of
+the voxelisation instead of once per face) when its BSDF has a spatially varying texture
+(:func:`has_texture`), an emitter when its ``radiance`` is one (:func:`eval_emission`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+#: BSDFs that only perturb the shading frame of a nested BSDF (Mitsuba class names)
+FRAME_WRAPPERS = ("BumpMap", "NormalMap")
+
+
+def children(obj) -> dict:
+    """The Mitsuba objects a Mitsuba object holds (nested BSDFs, textures), by parameter name."""
+    import mitsuba as mi
+
+    class _Children(mi.TraversalCallback):
+        def __init__(self):
+            mi.TraversalCallback.__init__(self)
+            self.found = {}
+
+        def put(self, name, value, flags, cpptype=None):
+            if isinstance(value, mi.Object):
+                self.found[name] = value
+
+    cb = _Children()
+    obj.traverse(cb)
+    return cb.found
+
+
+def radiosity_bsdf(bsdf):
+    """The BSDF the radiosity takes: ``bumpmap``/``normalmap`` unwrapped to their nested BSDF."""
+    while bsdf is not None and bsdf.class_name() in FRAME_WRAPPERS:
+        bsdf = children(bsdf).get("nested_bsdf")
+    return bsdf
+
+
+def has_texture(obj, _depth: int = 0) -> bool:
+    """Whether a BSDF (or emitter) has a spatially varying texture that changes its reflectance
+    (or radiance); the height/normal textures of ``bumpmap``/``normalmap`` do not count."""
+    import mitsuba as mi
+
+    if obj is None or _depth > 16:
+        return False
+    for name, child in children(obj).items():
+        if isinstance(child, mi.Texture):
+            if obj.class_name() in FRAME_WRAPPERS and name != "nested_bsdf":
+                continue
+            if child.is_spatially_varying():
+                return True
+        elif has_texture(child, _depth + 1):
+            return True
+    return False
+
+
+def check_bsdf(bsdf, shape_id: str = "") -> None:
+    """Refuse a BSDF the renderer cannot evaluate: a ``bumpmap`` whose height texture Mitsuba
+    cannot differentiate (``Texture::eval_1_grad``: only bitmaps implement it).
+
+    Raises
+    ------
+    SceneError
+        One line naming the shape and the texture.
+    """
+    import drjit as dr
+    import mitsuba as mi
+
+    from ..errors import SceneError
+
+    while bsdf is not None and bsdf.class_name() in FRAME_WRAPPERS:
+        kids = children(bsdf)
+        tex = kids.get("nested_texture")
+        if bsdf.class_name() == "BumpMap" and tex is not None:
+            try:
+                tex.eval_1_grad(dr.zeros(mi.SurfaceInteraction3f, 1))
+            except RuntimeError:
+                raise SceneError(
+                    f"shape {shape_id!r}: the bumpmap's height texture is a "
+                    f"{tex.class_name()}, which Mitsuba cannot differentiate "
+                    f"(Texture::eval_1_grad); use a bitmap texture") from None
+        bsdf = kids.get("nested_bsdf")
+
 
 def classify_bsdf(bsdf) -> tuple[str, str, bool]:
-    """Material class, BSDF class name and two-sidedness of a Mitsuba BSDF (or None)."""
+    """Material class, BSDF class name and two-sidedness of a Mitsuba BSDF (or None).
+
+    The class is that of :func:`radiosity_bsdf` (a bump map's nested BSDF); the name is the
+    BSDF's own.
+    """
     import mitsuba as mi
 
     if bsdf is None:
         return "none", "None", False
+    name = bsdf.class_name()
+    bsdf = radiosity_bsdf(bsdf)
     flags = bsdf.flags()
     F = mi.BSDFFlags
 
@@ -52,7 +165,7 @@ def classify_bsdf(bsdf) -> tuple[str, str, bool]:
         material = "none"
     else:
         material = "other"
-    return material, bsdf.class_name(), two_sided
+    return material, name, two_sided
 
 
 def _make_si(points, normals, uv):
@@ -64,6 +177,8 @@ def _make_si(points, normals, uv):
     si.p = mi.Point3f(*[points[:, k].astype(np.float32) for k in range(3)])
     si.n = mi.Normal3f(*[normals[:, k].astype(np.float32) for k in range(3)])
     si.sh_frame = mi.Frame3f(si.n)
+    # a valid parameterisation (no BSDF may see dp_du = dp_dv = 0: a bump map's frame is NaN)
+    si.dp_du, si.dp_dv = si.sh_frame.s, si.sh_frame.t
     si.uv = mi.Point2f(uv[:, 0].astype(np.float32), uv[:, 1].astype(np.float32))
     si.wi = mi.Vector3f(0, 0, 1)
     si.time = 0
@@ -90,25 +205,29 @@ def face_reflectance(bsdf, points, normals, uv, material) -> tuple[np.ndarray, b
     ``material`` is the class from :func:`classify_bsdf`: ``none`` and ``delta`` give zero,
     ``plastic`` and ``glossy`` the base's reflectance scaled to the BSDF's whole albedo.
     """
+    bsdf = radiosity_bsdf(bsdf)
     if bsdf is None or material in ("none", "delta"):
         return np.zeros((len(points), 3)), False
     rho = eval_field(lambda si: bsdf.eval_diffuse_reflectance(si), points, normals, uv)
-    textured = bool(np.ptp(rho, axis=0).max() > 0) if len(rho) else False
+    # a texture's values at the face centroids may all be equal (a checkerboard on two
+    # triangles): whether the surface is textured is read from the BSDF's textures
+    textured = has_texture(bsdf)
     if material in ("plastic", "glossy") and len(rho):
         # the base's reflectance is not what a coated surface reflects (Fresnel in and out,
         # internal reflections, the coat itself): the radiosity, which can only move light
         # diffusely, takes the BSDF's whole albedo, so that no energy is lost or created
-        a = albedo(bsdf)
+        a = albedo(bsdf, uv=uv[0])
         base = eval_field(lambda si: bsdf.eval_diffuse_reflectance(si), points[:1],
                           normals[:1], uv[:1])[0]
         rho = rho * np.where(base > 0, a / np.maximum(base, 1e-12), 0.0)
     return rho, textured
 
 
-def albedo(bsdf, lobes: str = "all", samples: int = 1 << 16, seed: int = 0) -> np.ndarray:
+def albedo(bsdf, lobes: str = "all", samples: int = 1 << 16, seed: int = 0,
+           uv=(0.0, 0.0)) -> np.ndarray:
     """Hemispherical albedo of a BSDF (``lobes="all"``) or of its diffuse lobe (``"diffuse"``),
     cosine-weighted over viewing directions, by Monte Carlo with Mitsuba's own sampling,
-    (3,) float.  For a Lambertian BSDF both are rho.
+    (3,) float, at texture coordinates ``uv``.  For a Lambertian BSDF both are rho.
     """
     import drjit as dr
     import mitsuba as mi
@@ -118,6 +237,9 @@ def albedo(bsdf, lobes: str = "all", samples: int = 1 << 16, seed: int = 0) -> n
     si = dr.zeros(mi.SurfaceInteraction3f, samples)
     si.n = mi.Normal3f(0, 0, 1)
     si.sh_frame = mi.Frame3f(si.n)
+    # a valid frame and uv: a BSDF must not see dp_du = dp_dv = 0 (a bump map's NaN frame)
+    si.dp_du, si.dp_dv = mi.Vector3f(1, 0, 0), mi.Vector3f(0, 1, 0)
+    si.uv = mi.Point2f(float(uv[0]), float(uv[1]))
     si.wi = mi.warp.square_to_cosine_hemisphere(sampler.next_2d())
     ctx = mi.BSDFContext()
     if lobes == "diffuse":
@@ -149,5 +271,28 @@ def eval_reflectance(shape, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
     p = np.einsum("kj,kjd->kd", bary, shape.V[tri])
     uv = np.einsum("kj,kjd->kd", bary, shape.uv[tri]) if shape.uv is not None else \
         np.zeros((len(face), 2))
-    bsdf = shape.mi_shape.bsdf()
-    return eval_field(lambda si: bsdf.eval_diffuse_reflectance(si), p, shape.N[face], uv)
+    bsdf = radiosity_bsdf(shape.mi_shape.bsdf())
+    rho = eval_field(lambda si: bsdf.eval_diffuse_reflectance(si), p, shape.N[face], uv)
+    if shape.material in ("plastic", "glossy"):
+        # the same albedo scaling as the face values (:func:`face_reflectance`)
+        base = eval_field(lambda si: bsdf.eval_diffuse_reflectance(si), p[:1],
+                          shape.N[face[:1]], uv[:1])[0]
+        rho = rho * np.where(base > 0, albedo(bsdf, uv=uv[0]) / np.maximum(base, 1e-12), 0.0)
+    return rho
+
+
+def eval_emission(shape, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
+    """Emitted radiance at points given by face index and barycentric coordinates, (k, 3).
+
+    A textured area emitter (:func:`has_texture` of its ``radiance``) is evaluated at the
+    points' ``uv``; otherwise the face values ``shape.Le[face]``.
+    """
+    sh = shape.mi_shape
+    emitter = sh.emitter() if sh is not None else None
+    if emitter is None or not has_texture(emitter):
+        return shape.Le[face]
+    tri = shape.F[face]
+    p = np.einsum("kj,kjd->kd", bary, shape.V[tri])
+    uv = np.einsum("kj,kjd->kd", bary, shape.uv[tri]) if shape.uv is not None else \
+        np.zeros((len(face), 2))
+    return eval_field(lambda si: emitter.eval(si), p, shape.N[face], uv)

@@ -7,7 +7,8 @@ solves ``L = Le + rho * (1/pi) * integral L_in cos(theta) d omega``.
 
 Triangles come from :mod:`.tessellate` (meshes, OBJ polygons, analytic shapes), material classes
 and reflectance from :mod:`.materials` (one rule per Mitsuba BSDF); non-area emitters (point,
-spot, constant environment) are kept as plain parameter dicts (:class:`EmitterModel`).
+spot, directional, projector, constant, envmap, sunsky) are kept as plain parameter dicts
+(:class:`EmitterModel`): small values as they are, large arrays (an envmap's texture) by digest.
 """
 
 from __future__ import annotations
@@ -22,8 +23,17 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from .materials import classify_bsdf, eval_field, face_reflectance
-from .tessellate import DEFAULT_TESSELLATION, can_tessellate, obj_filenames, shape_triangles
+from .materials import check_bsdf, classify_bsdf, eval_field, face_reflectance
+from .tessellate import (
+    DEFAULT_TESSELLATION,
+    can_tessellate,
+    instance_children,
+    is_instance,
+    obj_filenames,
+    shape_triangles,
+    shape_vertex_normals,
+    transform_triangles,
+)
 
 #: Bundled scenes, by name (``cornell-box`` -> ``scenes/cornell-box.xml``).
 SCENES_PACKAGE = "mitsuba_discrad.scenes"
@@ -62,6 +72,14 @@ class ShapeModel:
         Whether the BSDF reflects on the back side too.
     textured : bool
         Whether the reflectance varies over the surface (then evaluate per element).
+    mi_shape : mitsuba.Shape
+        The Mitsuba shape (for a shape placed by an instance: the shapegroup's shape, shared
+        by every instance of the group).
+    instance : mitsuba.Shape or None
+        The Mitsuba ``instance`` that placed this shape (its id is ``<instance id>/<shape>``).
+    vertex_normals : (n, 3) float64 or None
+        Unit shading normals at the vertices, front side (a mesh's own, an analytic shape's
+        exact ones), carried to the display meshes so that the hybrid shades as Mitsuba does.
     """
 
     id: str
@@ -78,6 +96,8 @@ class ShapeModel:
     two_sided: bool
     textured: bool = False
     mi_shape: object = field(default=None, repr=False, compare=False)
+    instance: object = field(default=None, repr=False, compare=False)
+    vertex_normals: np.ndarray | None = None
 
     @property
     def area(self) -> float:
@@ -96,12 +116,37 @@ class ShapeModel:
         return (self.Le * self.face_area[:, None]).sum(0) / max(self.area, 1e-300)
 
 
+#: Parameters with more values than this are kept by digest, not by value (an envmap's texture).
+MAX_PARAM_VALUES = 64
+
+
 @dataclass
 class EmitterModel:
-    """A non-area emitter (point, spot, constant environment, ...)."""
+    """A non-area emitter (point, spot, directional, projector, environment, ...).
 
-    type: str  # Mitsuba class name: PointLight, SpotLight, ConstantBackgroundEmitter, ...
-    params: dict  # plain values: position, intensity, radiance, to_world, cutoff_angle, ...
+    Attributes
+    ----------
+    type : str
+        Mitsuba class name: ``PointLight``, ``SpotLight``, ``DirectionalEmitter``,
+        ``Projector``, ``ConstantBackgroundEmitter``, ``EnvironmentMapEmitter``,
+        ``SunskyEmitter``, ...
+    params : dict
+        Plain small values: position, intensity, radiance, to_world (4x4), a texture's to_uv
+        (3x3), cutoff_angle, ...
+    digests : dict
+        Large parameters (more than :data:`MAX_PARAM_VALUES` values): ``{"shape", "sha256"}``.
+    delta : bool
+        A delta position or direction (point, spot, projector, directional): no surface or
+        direction can gather it, only shooting it (``direct="shoot"``) lights the scene.
+    infinite : bool
+        Reached by rays that leave the scene (environment, directional).
+    """
+
+    type: str
+    params: dict
+    digests: dict = field(default_factory=dict)
+    delta: bool = False
+    infinite: bool = False
 
 
 @dataclass
@@ -131,13 +176,16 @@ class SceneModel:
         for e in self.emitters:
             h.update(repr((e.type, sorted((k, np.round(np.asarray(v, float), 9).tolist())
                                           for k, v in e.params.items()))).encode())
+            for k in sorted(e.digests):
+                h.update(f"{k}:{e.digests[k]['sha256']}".encode())
         return h.hexdigest()
 
     def summary(self) -> dict:
         """The ``scene-info --json`` object."""
         emitters = [{"type": "area", "shape": s.id, "radiance": s.mean_Le().tolist()}
                     for s in self.shapes if s.emitting]
-        emitters += [{"type": e.type, **{k: np.asarray(v).tolist() for k, v in e.params.items()}}
+        emitters += [{"type": e.type, **{k: np.asarray(v).tolist() for k, v in e.params.items()},
+                      **{k: dict(d) for k, d in e.digests.items()}}
                      for e in self.emitters]
         return {
             "source": self.source,
@@ -224,16 +272,21 @@ def load_scene(scene, *, tessellation: int = DEFAULT_TESSELLATION, **params) -> 
     obj_files = obj_filenames(source) if source.endswith(".xml") else {}
     shapes = []
     used: set[str] = set()
+    placed = instance_children(mi_scene, source)
     for index, sh in enumerate(mi_scene.shapes()):
-        model = _shape_model(sh, index, tessellation, obj_files.get(sh.id()))
-        if model is None:
-            continue
-        sid = model.id
-        while sid in used:
-            sid = f"{sid}-{index}"
-        model.id = sid
-        used.add(sid)
-        shapes.append(model)
+        if is_instance(sh):
+            models = _instance_models(sh, index, tessellation, placed[id(sh)])
+        else:
+            models = [_shape_model(sh, index, tessellation, obj_files.get(sh.id()))]
+        for model in models:
+            if model is None:
+                continue
+            sid = model.id
+            while sid in used:
+                sid = f"{sid}-{index}"
+            model.id = sid
+            used.add(sid)
+            shapes.append(model)
     if not shapes:
         raise SceneError(f"the scene has no shapes: {source}")
     emitters = [_emitter_model(e) for e in mi_scene.emitters() if not _is_area(e)]
@@ -257,20 +310,34 @@ def _shape_id(sh, index: int) -> str:
     return sid
 
 
-def _shape_model(sh, index: int, tessellation: int, obj_path: Path | None = None
-                 ) -> ShapeModel | None:
+def _instance_models(inst, index: int, tessellation: int, placed) -> list:
+    """The shapes an ``instance`` places, one :class:`ShapeModel` each, in world space, with
+    ids ``<instance id>/<shape id>`` (``shape-<k>`` for a shape without an id)."""
+    T, children = placed
+    prefix = _shape_id(inst, index)
+    return [_shape_model(child, index, tessellation, None,
+                         (T, inst, f"{prefix}/{_shape_id(child, k)}"))
+            for k, child in enumerate(children)]
+
+
+def _shape_model(sh, index: int, tessellation: int, obj_path: Path | None = None,
+                 instance: tuple | None = None) -> ShapeModel | None:
     """One Mitsuba shape as a :class:`ShapeModel`, or None (with a warning) when it has no
-    triangles to give (not a mesh, not an analytic shape)."""
+    triangles to give (not a mesh, not an analytic shape).  ``instance``: ``(T, instance,
+    id)`` for a shapegroup's shape placed by an instance's 4x4 ``T``."""
     kind = sh.class_name()
-    sid = _shape_id(sh, index)
+    sid = _shape_id(sh, index) if instance is None else instance[2]
     if not can_tessellate(sh):
         warnings.warn(f"shape {sid!r} of type {kind} is not a mesh and cannot be tessellated: "
                       f"it is left out of the radiosity solution", stacklevel=3)
         return None
     V, F, uv = shape_triangles(sh, tessellation, obj_path)
+    if instance is not None:
+        V, F = transform_triangles(V, F, instance[0])
     F, N, face_area = _checked_faces(sid, V, F)
 
     bsdf = sh.bsdf()
+    check_bsdf(bsdf, sid)
     material, bsdf_name, two_sided = classify_bsdf(bsdf)
     centroid = V[F].mean(1)
     cuv = uv[F].mean(1) if uv is not None else np.zeros((len(F), 2))
@@ -278,8 +345,13 @@ def _shape_model(sh, index: int, tessellation: int, obj_path: Path | None = None
     Le = np.zeros((len(F), 3))
     if sh.emitter() is not None:
         Le = eval_field(lambda si: sh.emitter().eval(si), centroid, N, cuv)
+    normals = shape_vertex_normals(sh, tessellation)
+    if instance is not None and normals is not None:  # normals move by the inverse transpose
+        normals = normals @ np.linalg.inv(np.asarray(instance[0], np.float64)[:3, :3])
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     return ShapeModel(sid, kind, V, F, N, face_area, uv, material, bsdf_name, rho, Le,
-                      two_sided, textured, sh)
+                      two_sided, textured, sh, None if instance is None else instance[1],
+                      vertex_normals=normals)
 
 
 def _checked_faces(sid: str, V: np.ndarray, F: np.ndarray):
@@ -309,18 +381,31 @@ def _checked_faces(sid: str, V: np.ndarray, F: np.ndarray):
 
 
 def _emitter_model(e) -> EmitterModel:
+    """A non-area Mitsuba emitter as an :class:`EmitterModel` (its traversed parameters)."""
     import mitsuba as mi
 
-    params = {}
+    params, digests = {}, {}
     for key, value in mi.traverse(e).items():
         if key == "sampling_weight":
             continue
         if hasattr(value, "matrix") and hasattr(value, "inverse_transpose"):  # a transform
-            # (Dr.Jit points/vectors have a .matrix attribute too)
-            params[key] = np.array(value.matrix, dtype=np.float64).reshape(4, 4)
+            # (Dr.Jit points/vectors have a .matrix attribute too); 4x4 (to_world) or 3x3 (a
+            # texture's to_uv), vectorised ones shaped (n, n, 1)
+            M = np.array(value.matrix, dtype=np.float64)
+            n = int(round(np.sqrt(M.size)))
+            params[key] = M.reshape(n, n)
+            continue
+        try:
+            a = np.array(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            continue
+        if a.size > MAX_PARAM_VALUES:
+            digests[key] = {"shape": list(a.shape), "sha256": hashlib.sha256(
+                np.ascontiguousarray(np.round(a, 9))).hexdigest()}
         else:
-            try:
-                params[key] = np.array(value, dtype=np.float64).ravel()
-            except (TypeError, ValueError):
-                continue
-    return EmitterModel(e.class_name(), params)
+            params[key] = a.ravel()
+    flags = e.flags()
+    F = mi.EmitterFlags
+    delta = mi.has_flag(flags, F.DeltaPosition) or mi.has_flag(flags, F.DeltaDirection)
+    return EmitterModel(e.class_name(), params, digests, bool(delta),
+                        bool(mi.has_flag(flags, F.Infinite)))

@@ -7,6 +7,8 @@
   (:func:`tessellate`) and moved by their ``to_world``.
 * ``flip_normals`` and mirroring transforms reverse the winding, so that the face normal
   ``(v1 - v0) x (v2 - v0)`` is always the shape's front side.
+* An ``instance`` of a ``shapegroup`` becomes its group's shapes moved by the instance's
+  ``to_world`` (:func:`instance_children`, :func:`transform_triangles`).
 """
 
 from __future__ import annotations
@@ -61,6 +63,29 @@ def shape_triangles(sh, tessellation: int = DEFAULT_TESSELLATION, obj_path: Path
     if (np.linalg.det(T[:3, :3]) < 0) != bool(sh.has_flipped_normals()):
         F = F[:, ::-1].copy()
     return V, F, uv
+
+
+def shape_vertex_normals(sh, tessellation: int = DEFAULT_TESSELLATION):
+    """Unit vertex normals of a shape, on its front side, (n, 3) float64 (the vertices of
+    :func:`shape_triangles`), or None for a mesh without vertex normals.
+
+    Meshes: Mitsuba's (world-space) vertex normals, negated by ``flip_normals`` (as Mitsuba
+    does at a hit).  Analytic shapes: their exact normals at the tessellation's vertices (the
+    sphere and cylinder are smooth), moved by the inverse transpose of ``to_world``.
+    """
+    import mitsuba as mi
+
+    flip = -1.0 if sh.has_flipped_normals() else 1.0
+    if sh.is_mesh():
+        if not sh.has_vertex_normals():
+            return None
+        return flip * np.array(sh.vertex_normals_buffer(), dtype=np.float64).reshape(-1, 3)
+    V, _, _ = tessellate(sh.class_name(), tessellation)
+    n = {"Sphere": V, "Cylinder": V * [1, 1, 0], "Disk": np.tile([0.0, 0, 1], (len(V), 1))}[
+        sh.class_name()]
+    T = np.array(mi.traverse(sh)["to_world"].matrix, dtype=np.float64).reshape(4, 4)
+    n = n @ np.linalg.inv(T[:3, :3])  # rows: (M^-T n)^T
+    return flip * n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 # --------------------------------------------------------------------------------------------
@@ -160,20 +185,143 @@ def tessellate(kind: str, level: int = DEFAULT_TESSELLATION):
         F = np.asarray(mesh.faces, dtype=np.int64)
         uv = np.stack([np.arctan2(V[:, 1], V[:, 0]) / (2 * np.pi) % 1.0,
                        np.arccos(np.clip(V[:, 2], -1, 1)) / np.pi], axis=1)
-        return V, F, uv
+        return _seam_vertices(V, F, uv, pole=np.abs(V[:, 2]) > 1 - 1e-12)
     seg = 16 * 2 ** level
-    phi = np.linspace(0, 2 * np.pi, seg, endpoint=False)
-    ring = np.stack([np.cos(phi), np.sin(phi), np.zeros(seg)], axis=1)
+    phi = np.linspace(0, 2 * np.pi, seg + 1)  # the seam's column twice: u = 0 and u = 1
+    ring = np.stack([np.cos(phi), np.sin(phi), np.zeros(seg + 1)], axis=1)
+    i = np.arange(seg)
     if kind == "Disk":
-        V = np.vstack([[0.0, 0.0, 0.0], ring])
-        i = np.arange(seg)
-        F = np.stack([np.zeros(seg, np.int64), 1 + i, 1 + (i + 1) % seg], axis=1)
-        return V, F, 0.5 * (V[:, :2] + 1)
+        # Mitsuba's disk: uv = (r, phi / 2 pi); one centre vertex per triangle, at its mid phi
+        V = np.vstack([np.zeros((seg, 3)), ring])
+        F = np.stack([i, seg + i, seg + i + 1], axis=1)
+        uv = np.concatenate([np.stack([np.zeros(seg), (i + 0.5) / seg], 1),
+                             np.stack([np.ones(seg + 1), phi / (2 * np.pi)], 1)])
+        return V, F.astype(np.int64), uv
     if kind == "Cylinder":
+        # Mitsuba's cylinder: uv = (phi / 2 pi, z)
+        n = seg + 1
         V = np.vstack([ring, ring + [0, 0, 1]])
-        i = np.arange(seg)
-        j = (i + 1) % seg
-        F = np.concatenate([np.stack([i, j, seg + j], 1), np.stack([i, seg + j, seg + i], 1)])
-        uv = np.stack([np.r_[phi, phi] / (2 * np.pi), np.r_[np.zeros(seg), np.ones(seg)]], 1)
+        F = np.concatenate([np.stack([i, i + 1, n + i + 1], 1), np.stack([i, n + i + 1, n + i], 1)])
+        uv = np.stack([np.r_[phi, phi] / (2 * np.pi), np.r_[np.zeros(n), np.ones(n)]], 1)
         return V, F.astype(np.int64), uv
     raise SceneError(f"cannot tessellate shape type {kind!r}; allowed: {ANALYTIC_SHAPES}")
+
+
+def _seam_vertices(V, F, uv, pole):
+    """Duplicate vertices so that no triangle's ``u`` wraps around (Mitsuba's ``u = phi / 2 pi``).
+
+    A triangle across the seam (``u`` spanning more than 1/2) gets copies of its small-``u``
+    corners at ``u + 1``; a pole corner (``u`` undefined) gets a copy at the mean ``u`` of the
+    triangle's other corners.  Positions are unchanged (the copies coincide).
+    """
+    Vs, UVs = [V], [uv]
+    F = F.copy()
+    nv = len(V)
+    U = uv[F, 0]
+    Up = np.where(pole[F], np.nan, U)
+    wrap = (np.nanmax(Up, 1) - np.nanmin(Up, 1)) > 0.5
+    for t, k in zip(*np.nonzero(wrap[:, None] & (Up < 0.5)), strict=True):
+        Vs.append(V[F[t, k]][None])
+        UVs.append([[uv[F[t, k], 0] + 1.0, uv[F[t, k], 1]]])
+        F[t, k] = nv
+        nv += 1
+    U = np.concatenate(UVs)[F, 0]
+    for t, k in zip(*np.nonzero(pole[np.minimum(F, len(V) - 1)] & (F < len(V))), strict=True):
+        others = [U[t, j] for j in range(3) if j != k]
+        Vs.append(V[F[t, k]][None])
+        UVs.append([[float(np.mean(others)), uv[F[t, k], 1]]])
+        F[t, k] = nv
+        nv += 1
+    return np.vstack(Vs), F, np.vstack([np.asarray(x, np.float64) for x in UVs])
+
+
+# --------------------------------------------------------------------------------------------
+# shapegroups and instances
+
+
+def _children(obj) -> list:
+    """The Mitsuba objects that ``obj`` traverses (a scene's shapegroups, a group's shapes)."""
+    import mitsuba as mi
+
+    class Children(mi.TraversalCallback):
+        def __init__(self):
+            mi.TraversalCallback.__init__(self)
+            self.objects = []
+
+        def put(self, name, value, flags, cpptype=None):
+            if isinstance(value, mi.Object):
+                self.objects.append(value)
+
+    cb = Children()
+    obj.traverse(cb)
+    return cb.objects
+
+
+def is_instance(sh) -> bool:
+    """Whether a Mitsuba shape is an ``instance`` of a ``shapegroup``."""
+    return sh.class_name() == "Instance"
+
+
+def _xml_instance_groups(xml_path: str | None) -> dict[str, str]:
+    """``{instance id: shapegroup id}`` of an XML scene's ``instance`` shapes."""
+    import xml.etree.ElementTree as ET
+
+    if not xml_path or not str(xml_path).endswith(".xml"):
+        return {}
+    try:
+        root = ET.parse(xml_path).getroot()
+    except (ET.ParseError, OSError):
+        return {}
+    out = {}
+    for shape in root.iter("shape"):
+        ref = shape.find("ref")
+        if shape.get("type") == "instance" and shape.get("id") and ref is not None:
+            out[shape.get("id")] = ref.get("id")
+    return out
+
+
+def instance_children(mi_scene, source: str | None = None) -> dict[int, tuple]:
+    """The shapes each instance of ``mi_scene`` places, and where.
+
+    Mitsuba keeps the link from an instance to its shapegroup only in the instance's
+    description (``str(inst)``: ``shapegroup = ShapeGroup[ name = "grp"``); when that fails the
+    XML ``source`` says it, and a scene with one shapegroup needs neither.
+
+    Returns
+    -------
+    dict ``{id(instance): (T (4, 4) float64, [child shapes])}``
+
+    Raises
+    ------
+    SceneError
+        An instance whose shapegroup cannot be found.
+    """
+    import re
+
+    import mitsuba as mi
+
+    groups = {g.id(): g for g in _children(mi_scene) if g.class_name() == "ShapeGroupPlugin"}
+    from_xml = _xml_instance_groups(source)
+    out = {}
+    for sh in mi_scene.shapes():
+        if not is_instance(sh):
+            continue
+        m = re.search(r'shapegroup = ShapeGroup\[\s*name = "([^"]*)"', str(sh))
+        gid = m.group(1) if m and m.group(1) in groups else from_xml.get(sh.id())
+        if gid not in groups and len(groups) == 1:
+            gid = next(iter(groups))
+        if gid not in groups:
+            raise SceneError(f"instance {sh.id()!r}: its shapegroup was not found "
+                             f"(shapegroups: {sorted(groups)})")
+        T = np.array(mi.traverse(sh)["to_world"].matrix, dtype=np.float64).reshape(4, 4)
+        out[id(sh)] = (T, [c for c in _children(groups[gid]) if isinstance(c, mi.Shape)])
+    return out
+
+
+def transform_triangles(V: np.ndarray, F: np.ndarray, T: np.ndarray):
+    """Triangles ``(V, F)`` moved by the 4x4 ``T``; a mirroring ``T`` (det < 0) reverses the
+    winding, so that the front side stays the front side."""
+    V = V @ T[:3, :3].T + T[:3, 3]
+    if np.linalg.det(T[:3, :3]) < 0:
+        F = F[:, ::-1].copy()
+    return V, F

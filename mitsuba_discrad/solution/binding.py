@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SceneError, SolutionError
-from ..scene.materials import classify_bsdf
+from ..scene.materials import children, classify_bsdf, has_texture
 from .format import ATTR_L, ATTR_LIN, ATTR_LIN_BACK, as_solution, mesh_shape
 
 NEEDS_RADIANCE = ("diffuse", "plastic", "glossy", "other")
@@ -105,7 +105,10 @@ def scene_dict(scene_model, replace: dict) -> dict:
 
     Sensors and emitters that are not area lights are kept; every shape is kept as it is
     unless the import kept it and ``replace`` maps its model's id to a replacement (a dict or a
-    Mitsuba object).  Shape keys are unique even when ids are missing or repeated.
+    Mitsuba object).  An ``instance`` becomes one world-space mesh per shape it places (its
+    replacement, else :func:`world_mesh`) and the shapegroups are left out, so that each
+    instance has meshes of its own.  Shape keys are unique even when ids are missing or
+    repeated.
 
     Parameters
     ----------
@@ -119,14 +122,47 @@ def scene_dict(scene_model, replace: dict) -> dict:
     for i, e in enumerate(src.emitters()):
         if e.class_name() != "AreaLight":
             d[f"emitter-{i}"] = e
-    models = {id(m.mi_shape): m for m in scene_model.shapes}  # shapes the import kept
+    models = {id(m.mi_shape): m for m in scene_model.shapes  # shapes the import kept
+              if m.instance is None}
+    placed: dict[int, list] = {}
+    for m in scene_model.shapes:
+        if m.instance is not None:
+            placed.setdefault(id(m.instance), []).append(m)
     for index, sh in enumerate(src.shapes()):
+        if id(sh) in placed:
+            for m in placed[id(sh)]:
+                d[_unique(d, m.id, index)] = replace[m.id] if m.id in replace else world_mesh(m)
+            continue
         model = models.get(id(sh))
-        key = (model.id if model is not None else sh.id()) or f"shape-{index}"
-        if key in d:
-            key = f"{key}-{index}"
+        key = _unique(d, (model.id if model is not None else sh.id()) or f"shape-{index}",
+                      index)
         d[key] = replace.get(model.id, sh) if model is not None else sh
     return d
+
+
+def _unique(d: dict, key: str, index: int) -> str:
+    return f"{key}-{index}" if key in d else key
+
+
+def world_mesh(model):
+    """A plain Mitsuba mesh of a shape model's world-space triangles, with its BSDF and area
+    emitter (a shape an instance placed, where no display mesh replaces it)."""
+    import mitsuba as mi
+
+    props = mi.Properties()
+    sh = model.mi_shape
+    if sh.bsdf() is not None:
+        props["bsdf"] = sh.bsdf()
+    if sh.emitter() is not None:
+        props["emitter"] = mi.load_dict({"type": "area", "radiance": {
+            "type": "rgb", "value": model.mean_Le().tolist()}})
+    m = mi.Mesh(model.id, len(model.V), len(model.F), props, has_vertex_normals=False,
+                has_vertex_texcoords=False)
+    p = mi.traverse(m)
+    p["vertex_positions"] = mi.Float(np.asarray(model.V, np.float32).ravel())
+    p["faces"] = mi.UInt32(np.asarray(model.F, np.uint32).ravel())
+    p.update()
+    return m
 
 
 def load_scene_dict(d: dict):
@@ -140,9 +176,23 @@ def load_scene_dict(d: dict):
             from None
 
 
+def _area_emitter(model, mesh):
+    """The area emitter of a display mesh: the shape's own ``radiance`` texture when it is
+    textured and the mesh has texture coordinates (the texture is then reproduced exactly), else
+    its mean radiance."""
+    import mitsuba as mi
+
+    emitter = model.mi_shape.emitter()
+    if has_texture(emitter) and getattr(mesh, "uv", None) is not None:
+        return mi.load_dict({"type": "area", "radiance": children(emitter)["radiance"]})
+    return mi.load_dict({"type": "area", "radiance": {"type": "rgb",
+                                                      "value": model.mean_Le().tolist()}})
+
+
 def substitute(scene_model, solution) -> object:
     """A new Mitsuba scene: each solved shape replaced by its display mesh (BSDF and area
-    emitter kept), sensors, integrator-independent emitters and everything else kept.
+    emitter kept, a textured one with its texture), sensors, integrator-independent emitters
+    and everything else kept.
 
     ``solution`` is a :class:`~.format.Solution` or a solution directory; either way it must be
     the solution of ``scene_model`` (scene hash).  Shapes whose radiance is never read (purely
@@ -150,7 +200,6 @@ def substitute(scene_model, solution) -> object:
     sphere stays a sphere for the traced reflection and refraction rays instead of becoming a
     flat-shaded polyhedron.
     """
-    import mitsuba as mi
 
     sol = as_solution(solution, scene=scene_model)
     meshes = sol.mesh_by_id()
@@ -160,9 +209,6 @@ def substitute(scene_model, solution) -> object:
         if model.id not in meshes or not (model.material in NEEDS_RADIANCE
                                           or sh.emitter() is not None):
             continue
-        emitter = None
-        if sh.emitter() is not None:
-            emitter = mi.load_dict({"type": "area", "radiance": {
-                "type": "rgb", "value": model.mean_Le().tolist()}})
+        emitter = _area_emitter(model, meshes[model.id]) if sh.emitter() is not None else None
         replace[model.id] = mesh_shape(meshes[model.id], sh.bsdf(), emitter)
     return load_scene_dict(scene_dict(scene_model, replace))

@@ -10,8 +10,9 @@ half of one.  Reading checks the format version, the files' SHA-256 and (when a 
 the scene hash, and raises :class:`SolutionError` otherwise: a mismatched solution gives a clear
 error, never a wrong picture.
 
-``shapes/NNN-<id>.ply``: one display mesh per shape (Mitsuba's PLY: float positions, faces and
-three float vertex attributes, :data:`ATTR_LIN`, :data:`ATTR_LIN_BACK`, :data:`ATTR_L`).
+``shapes/NNN-<id>.ply``: one display mesh per shape (Mitsuba's PLY: float positions, faces,
+texture coordinates and vertex normals when the shape has them, and three float vertex attributes,
+:data:`ATTR_LIN`, :data:`ATTR_LIN_BACK`, :data:`ATTR_L`).
 
 ``solution.json``::
 
@@ -239,7 +240,8 @@ def read_elements(sol_dir) -> dict:
 
 
 def write_ply(mesh: DisplayMesh, path) -> None:
-    """Mitsuba's PLY writer: float positions, faces and the three vertex attributes."""
+    """Mitsuba's PLY writer: float positions, faces, texture coordinates and normals (when the
+    mesh has them) and the three vertex attributes."""
     mesh_shape(mesh).write_ply(str(path))
 
 
@@ -248,7 +250,9 @@ def read_ply(path, mesh_id: str, stats: dict | None = None) -> DisplayMesh:
     import mitsuba as mi
 
     try:
-        m = mi.load_dict({"type": "ply", "filename": str(path)})
+        # Mitsuba computes smooth vertex normals for a PLY without them: keep the file's own
+        m = mi.load_dict({"type": "ply", "filename": str(path),
+                          "face_normals": not _ply_has_normals(path)})
     except Exception as ex:  # noqa: BLE001  (Mitsuba raises RuntimeError with its own text)
         raise SolutionError(f"cannot read the display mesh {path}: {ex}") from None
     V = np.array(m.vertex_positions_buffer(), dtype=np.float64).reshape(-1, 3)
@@ -260,8 +264,23 @@ def read_ply(path, mesh_id: str, stats: dict | None = None) -> DisplayMesh:
         return np.array(m.attribute_buffer(name), dtype=np.float64).reshape(-1, 3)
 
     back = attr(ATTR_LIN_BACK)
+    uv = (np.array(m.vertex_texcoords_buffer(), dtype=np.float64).reshape(-1, 2)
+          if m.has_vertex_texcoords() else None)
+    normals = (np.array(m.vertex_normals_buffer(), dtype=np.float64).reshape(-1, 3)
+               if m.has_vertex_normals() else None)
     return DisplayMesh(mesh_id, V, F, attr(ATTR_L), attr(ATTR_LIN), dict(stats or {}),
-                       back if np.any(back) else None)
+                       back if np.any(back) else None, uv, normals)
+
+
+def _ply_has_normals(path) -> bool:
+    """Whether a PLY file's header declares vertex normals (``property ... nx``)."""
+    try:
+        with open(path, "rb") as f:
+            header = f.read(4096).split(b"end_header")[0]
+    except OSError:
+        return False
+    return any(line.split()[-1:] == [b"nx"] for line in header.splitlines()
+               if line.startswith(b"property"))
 
 
 def mesh_shape(mesh, bsdf=None, emitter=None):
@@ -270,7 +289,8 @@ def mesh_shape(mesh, bsdf=None, emitter=None):
     Parameters
     ----------
     mesh : DisplayMesh
-        Positions ``V (n, 3)``, faces ``F (m, 3)``, ``L``, ``Lin`` (and ``Lin_back``) ``(n, 3)``.
+        Positions ``V (n, 3)``, faces ``F (m, 3)``, ``L``, ``Lin`` (and ``Lin_back``) ``(n, 3)``,
+        texture coordinates ``uv (n, 2)`` and shading ``normals (n, 3)`` when it has them.
     bsdf, emitter : Mitsuba objects, optional
         Attached to the mesh as they would be in a scene file.
     """
@@ -281,11 +301,16 @@ def mesh_shape(mesh, bsdf=None, emitter=None):
         props["bsdf"] = bsdf
     if emitter is not None:
         props["emitter"] = emitter
-    m = mi.Mesh(mesh.id, len(mesh.V), len(mesh.F), props, has_vertex_normals=False,
-                has_vertex_texcoords=False)
+    uv, normals = getattr(mesh, "uv", None), getattr(mesh, "normals", None)
+    m = mi.Mesh(mesh.id, len(mesh.V), len(mesh.F), props, has_vertex_normals=normals is not None,
+                has_vertex_texcoords=uv is not None)
     p = mi.traverse(m)
     p["vertex_positions"] = mi.Float(np.asarray(mesh.V, np.float32).ravel())
     p["faces"] = mi.UInt32(np.asarray(mesh.F, np.uint32).ravel())
+    if uv is not None:  # the BSDF's textures are then read at the true uv
+        p["vertex_texcoords"] = mi.Float(np.asarray(uv, np.float32).ravel())
+    if normals is not None:  # shading normals, as the scene's shape has them
+        p["vertex_normals"] = mi.Float(np.asarray(normals, np.float32).ravel())
     p.update()
     back = mesh.Lin_back if mesh.Lin_back is not None else np.zeros_like(mesh.Lin)
     for name, values in ((ATTR_LIN, mesh.Lin), (ATTR_L, mesh.L), (ATTR_LIN_BACK, back)):

@@ -10,7 +10,7 @@ discrete directions:
 
 ``D`` is estimated against the original Mitsuba scene with two strategies combined by multiple
 importance sampling (power heuristic): Mitsuba's emitter sampling with a shadow ray (area lights,
-point and spot lights, the environment), and cosine-distributed rays that meet an emitter (which
+every other emitter, environments too), and cosine-distributed rays that meet an emitter (which
 keeps the variance bounded where a receiver touches an emitter, e.g. perpendicular plates sharing
 an edge: emitter sampling alone read 1-3% low there); ``samples`` samples per element, their
 origins spread over the element.  Every element uses the same ``samples`` points (a scrambled
@@ -20,8 +20,12 @@ against 1024: median relative error per element 0.09% (independent stratified sa
 element: 0.44%); the 99th percentile (penumbrae, partly hidden elements) is alike, 27% against
 34%.
 
-Point and spot lights *need* this (they have no elements to be gathered from); for area lights it
-is optional (``--direct discrete`` keeps the seed's pure gathering).
+Mitsuba's emitter sampling handles every emitter type (area lights, textured ones by their
+texture, point, spot with a texture, projector, directional, constant, envmap, sunsky).  Delta
+lights (point, spot, projector, directional) *need* this (they have no elements or directions to
+be gathered from); for area lights and the environment it is optional (``--direct discrete``
+keeps the seed's pure gathering: the environment is then gathered along the discrete directions,
+:func:`environment_radiance`).
 """
 
 from __future__ import annotations
@@ -72,11 +76,13 @@ def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEF
         Extent of each point's element: shadow rays then start at points spread over the
         element (uniform in the box, projected on the element's plane), so that the estimate
         is the element's mean, not its centroid's value.
-    own : ((k,) int, (k,) int, float), optional
-        Each point's own shape (index into ``mi_scene.shapes()``), its side (0 front, 1 back)
-        and a distance ``r``.  A sample point spread over a curved surface's element can fall
-        *behind* the surface (the box's points are projected on the element's mean plane); a
-        ray from it that meets its own shape, on the point's side, from behind, within ``r``,
+    own : ((k,) int, (k,) int, float[, list]), optional
+        Each point's own shape (index into ``mi_scene.shapes()``, or into the list given as
+        fourth item: a shape an instance placed is not in the scene's list), its side (0
+        front, 1 back) and a distance ``r``.  A sample point spread over a curved surface's
+        element can fall *behind* the surface (the box's points are projected on the element's
+        mean plane); a ray from it that meets its own shape, on the point's side, from behind,
+        within ``r``,
         shows that, and the point is left out of the mean (the inside of the room's lampshade
         read 20% dark).  An element with no point left keeps the mean over all.
 
@@ -167,8 +173,8 @@ def _behind_own(mi_scene, it, hits, own, idx, val):
     # sample's side, from behind, within own[2]: the sample point lies behind its
     # surface (see ``own``; a ray below the horizon proves nothing: it contributes 0
     # anyway, and Mitsuba starts it behind the sample's plane)
-    own_ptr = dr.gather(mi.ShapePtr, mi_scene.shapes_dr(),
-                        mi.UInt32(np.asarray(own[0])[idx].astype(np.uint32)))
+    table = mi_scene.shapes_dr() if len(own) < 4 or own[3] is None else mi.ShapePtr(own[3])
+    own_ptr = dr.gather(mi.ShapePtr, table, mi.UInt32(np.asarray(own[0])[idx].astype(np.uint32)))
     sign = mi.Float(np.where(np.asarray(own[1])[idx] == 1, -1.0, 1.0).astype(np.float32))
     bad = mi.Bool(False)
     for hit, d in hits:
@@ -192,6 +198,41 @@ def _point_means(val, bad, q: int, m: int) -> np.ndarray:
     return np.where(cnt[:, None] > 0, mean_good, arr.mean(1))
 
 
+def environment_radiance(mi_scene, directions: np.ndarray) -> np.ndarray:
+    """The radiance of the scene's environment emitter seen looking along ``directions``.
+
+    What a ray of direction ``d`` that leaves the scene gathers (Mitsuba's miss: the emitter
+    evaluated at an interaction with ``wi = -d``).
+
+    Parameters
+    ----------
+    directions : (k, 3) float
+        Unit directions (world space).
+
+    Returns
+    -------
+    (k, 3) float64
+        Zero where the scene has no environment.
+    """
+    import drjit as dr
+    import mitsuba as mi
+
+    d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    env = mi_scene.environment()
+    if env is None or len(d) == 0:
+        return np.zeros((len(d), 3))
+    si = dr.zeros(mi.SurfaceInteraction3f, len(d))
+    si.wi = mi.Vector3f(*(-d[:, c].astype(np.float32) for c in range(3)))
+    si.t = dr.inf
+    val = env.eval(si)
+    dr.eval(val)
+    # (a constant environment's value comes back with width 1)
+    out = np.stack([np.broadcast_to(np.array(val[c], dtype=np.float64), len(d))
+                    for c in range(3)], 1)
+    out[~np.isfinite(out)] = 0.0
+    return out
+
+
 def direct_incident(mi_scene, els: Elements, samples: int = DEFAULT_DIRECT_SAMPLES, *,
                     seed: int = 0, shapes=None) -> np.ndarray:
     """Direct irradiance / pi of every element (its mean over the element), (n, 3) float64.
@@ -208,9 +249,18 @@ def direct_incident(mi_scene, els: Elements, samples: int = DEFAULT_DIRECT_SAMPL
     else:
         by_id = {s.id(): i for i, s in enumerate(mi_shapes)}
         index = [by_id.get(sid) for sid in els.shape_ids]
+    table = None
+    if shapes is not None:
+        # a shape an instance placed is not in mi_scene.shapes(); a ray that meets any
+        # instance of it reports that shape: its own-surface test compares with it
+        extra = [s for s in dict.fromkeys(shapes, None) if id(s) not in where]
+        if extra:
+            table = mi_shapes + extra
+            where.update({id(s): len(mi_shapes) + k for k, s in enumerate(extra)})
+            index = [where.get(id(s)) for s in shapes]
     own = None
     if len(index) == len(els.shape_ids) and all(i is not None for i in index):
-        own = (np.array(index)[els.shape], els.side, 2.0 * els.grid.h)
+        own = (np.array(index)[els.shape], els.side, 2.0 * els.grid.h, table)
     return direct_irradiance(mi_scene, els.p, els.n, samples, seed=seed, offset=offset,
                              box=(els.box_min, els.box_max), own=own)
 

@@ -17,12 +17,22 @@ from ..transport import METHODS, Transport
 from ..transport import directions as dirs
 from ..transport.footprint import DEFAULT_FOOTPRINT, widen
 from ..voxels.voxelize import DEFAULT_RESOLUTION, Elements, Grid, estimate_memory, voxelize
-from .direct import DEFAULT_DIRECT_SAMPLES, DIRECT_MODES, direct_incident
+from .direct import DEFAULT_DIRECT_SAMPLES, DIRECT_MODES, direct_incident, environment_radiance
 from .sweeps import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
 
 DEFAULT_SPHERE_RADIUS = 6.0
 DEFAULT_NODES = "surfel"
 DEFAULT_MAX_MEMORY = 8 << 30
+
+#: The non-area Mitsuba emitters the solver takes (class name -> plugin name): the direct light
+#: of each comes from Mitsuba's emitter sampling (:mod:`.direct`), the environments' also from
+#: the discrete directions that leave the scene (``direct="discrete"``).
+EMITTERS = {
+    "PointLight": "point", "SpotLight": "spot", "Projector": "projector",
+    "DirectionalEmitter": "directional", "ConstantBackgroundEmitter": "constant",
+    "EnvironmentMapEmitter": "envmap", "SunskyEmitter": "sunsky",
+    "TimedSunskyEmitter": "timed_sunsky",
+}
 
 
 @dataclass
@@ -80,6 +90,8 @@ class Result:
     D: np.ndarray | None
     seconds: dict = field(default_factory=dict)
     H: np.ndarray | None = None  # direct incident radiance (irradiance / pi), shoot mode
+    #: A constant environment radiance gathered by ``transport.env`` on top of
+    #: ``transport.env_L`` (zero from :func:`solve_scene`: its environment is in ``env_L``).
     L_env: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @property
@@ -95,7 +107,7 @@ class Result:
         T, E = self.transport, self.elements.E
         if self.H is not None:
             return T.gather(self.L - E) + self.H
-        return T.gather(self.L) + T.env_seen[:, None] * self.L_env[None, :]
+        return T.gather(self.L) + T.environment(self.L_env)
 
     def shape_means(self) -> list[dict]:
         """Area-weighted mean outgoing radiance of each shape's front side."""
@@ -158,14 +170,7 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
             f"this solve needs about {need / 2**30:.1f} GiB (estimate), more than {{max_memory}} "
             f"{params.max_memory / 2**30:.1f} GiB: lower {{resolution}} or {{sphere_radius}}, or "
             f"raise {{max_memory}}"))
-    for e in model.emitters:
-        if e.type not in ("PointLight", "SpotLight", "ConstantBackgroundEmitter"):
-            raise DiscradError(f"emitter type {e.type!r} is not supported by the radiosity "
-                               f"solver; supported: area lights, point, spot, constant")
-    if params.direct == "discrete" and any(e.type in ("PointLight", "SpotLight")
-                                           for e in model.emitters):
-        raise ParameterError("direct", params.direct, template="point and spot lights need "
-                             "{direct} shoot (they have no surface to be gathered from)")
+    check_emitters(model, params.direct)
 
     if progress:
         progress.stage("voxelise", 1)
@@ -175,10 +180,14 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
     if progress:
         progress.advance(1)
 
-    T = _transport(els, params, progress, seconds)
+    env = None
+    if params.direct == "discrete" and model.mi_scene.environment() is not None:
+        def env(d):
+            return environment_radiance(model.mi_scene, d)
+    T = _transport(els, params, progress, seconds, env)
 
     D = H = None
-    L_env = _environment_radiance(model)
+    L_env = np.zeros(3)  # the environment, if any, is in T.env_L (discrete) or in D (shoot)
     if params.direct == "shoot":
         if progress:
             progress.stage("direct light", 1)
@@ -201,9 +210,39 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
     return Result(model, params, els, T, S, D, seconds, H, L_env)
 
 
-def _transport(els: Elements, params: Params, progress, seconds: dict) -> Transport:
+def check_emitters(model: SceneModel, direct: str) -> None:
+    """Refuse emitters the solver cannot take, and delta lights without shooting.
+
+    Raises
+    ------
+    DiscradError
+        An emitter type not in :data:`EMITTERS` (named).
+    ParameterError
+        ``direct="discrete"`` with a delta light (point, spot, projector, directional) or a
+        sky with its sun (a disc of half a degree: the discrete directions miss it, measured
+        0.21 of path's brightness on a plate and box under ``sunsky``).
+    """
+    for e in model.emitters:
+        if e.type not in EMITTERS:
+            raise DiscradError(f"emitter type {e.type!r} is not supported by the radiosity "
+                               f"solver; supported: area lights, {', '.join(EMITTERS.values())}")
+    delta = sorted({EMITTERS[e.type] for e in model.emitters if e.delta})
+    if direct == "discrete" and delta:
+        raise ParameterError("direct", direct, template=(
+            f"{', '.join(delta)} lights need {{direct}} shoot (a light at a point or from a "
+            f"single direction has no surface or direction to be gathered from)"))
+    suns = sorted({EMITTERS[e.type] for e in model.emitters
+                   if np.max(e.params.get("sun_scale", 0.0)) > 0})
+    if direct == "discrete" and suns:
+        raise ParameterError("direct", direct, template=(
+            f"the sun of {', '.join(suns)} is too small for the discrete directions: it needs "
+            f"{{direct}} shoot (or sun_scale 0 for the sky alone)"))
+
+
+def _transport(els: Elements, params: Params, progress, seconds: dict, env=None) -> Transport:
     """The transport of ``params.method`` over the discrete sphere, widened by the receiver
-    footprint; its time goes to ``seconds["transport"]``."""
+    footprint; its time goes to ``seconds["transport"]``.  ``env``: the environment's radiance
+    per direction (:func:`.direct.environment_radiance`), gathered by escaping directions."""
     full = params.method == "sphere"
     omega, dOmega = dirs.discrete_sphere(params.sphere_radius, half=not full, nodes=params.nodes)
     if progress:
@@ -212,24 +251,15 @@ def _transport(els: Elements, params: Params, progress, seconds: dict) -> Transp
     if params.method == "lines":
         from ..transport import lines
 
-        T = lines.build(els, omega, dOmega, spacing=params.line_spacing,
+        T = lines.build(els, omega, dOmega, spacing=params.line_spacing, env=env,
                         progress=(lambda k: progress.advance(1)) if progress else None)
     else:
         from ..transport import sphere
 
-        T = sphere.build(els, omega, dOmega,
+        T = sphere.build(els, omega, dOmega, env=env,
                          progress=(lambda k: progress.advance(1)) if progress else None)
     if params.footprint > 0:
         T = widen(T, els, params.footprint)
     seconds["transport"] = time.perf_counter() - t
     return T
 
-
-def _environment_radiance(model: SceneModel) -> np.ndarray:
-    """Sum of the radiance of the scene's constant environments, (3,) float64."""
-    L_env = np.zeros(3)
-    for e in model.emitters:
-        if e.type == "ConstantBackgroundEmitter":
-            L_env += np.broadcast_to(np.asarray(e.params.get("radiance.value", [0.0]),
-                                                float).ravel(), 3)
-    return L_env

@@ -6,10 +6,13 @@ maths: Mitsuba shows radiance, ``B = pi L`` for a Lambertian surface):
 .. math::  L_i = E_i + \rho_i \Big( \sum_j A_{ij} L_j + \mathrm{env}_i L_\mathrm{env} \Big)
 
 (with a receiver footprint ``T.F``, :mod:`.transport.footprint`, ``A`` stands for ``F A`` and
-``env`` for ``F env``; ``F A`` is never formed, each sweep applies ``A`` then ``F``)
+``env`` for ``F env``; ``F A`` is never formed, each sweep applies ``A`` then ``F``; ``env_i
+L_env`` stands for the environment's radiance gathered along ``i``'s escaping directions,
+``Transport.env_L``, where the environment is not constant: an envmap, a sky)
 
 with ``A`` and ``env`` from a :class:`~mitsuba_discrad.transport.Transport` (rows summing with
-``env`` to one) and ``E`` the emitted radiance plus the direct light of point and spot lights.
+``env`` to one) and ``E`` the emitted radiance (the shot direct light ``D`` of :func:`solve`
+aside).
 The map is a contraction of rate ``max(rho)`` in the infinity norm, so the iteration converges
 geometrically from ``L_0 = 0``; the number of sweeps grows like ``1 / (1 - rho)``.
 
@@ -85,8 +88,8 @@ class _Kernel:
         self.vals = mi.Float(A.data.astype(np.float32))
         self.rho = self._color(rho)
         if D is None:
-            # pure gathering: L = E + rho (A L + env L_env)
-            self.E = self._color(E + rho * (T.env_seen[:, None] * np.asarray(L_env)[None, :]))
+            # pure gathering: L = E + rho (A L + env L_env), env L_env: T.environment
+            self.E = self._color(E + rho * T.environment(L_env))
             self.Eg = None
         else:
             # first-shot direct light D (environment included): L = E + D + rho A (L - E)
@@ -197,10 +200,12 @@ def solve(T: Transport, rho: np.ndarray, E: np.ndarray, *, solver: str = "jacobi
         Stop when the max relative change between sweeps falls below it.
     max_iterations : int
     L_env : (3,) float
-        Radiance of a constant environment (gathered by rays that leave the scene).
+        Radiance of a constant environment (gathered by rays that leave the scene), added to
+        the transport's own ``env_L`` (an environment evaluated per direction) if it has one.
     D : (n, 3) float, optional
         First-shot direct reflected radiance (:mod:`.direct`); then emission is not gathered
-        again (``L = E + D + rho A (L - E)``) and ``L_env`` is ignored (it is in ``D``).
+        again (``L = E + D + rho A (L - E)``) and the environment (``L_env``, ``T.env_L``)
+        is ignored (it is in ``D``).
     blocks : int
         Gauss-Seidel blocks.
     progress : callable(int, float), optional

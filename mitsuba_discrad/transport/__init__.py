@@ -5,7 +5,9 @@ source) with ``A[i, j] = sum_d dOmega_d * cos(theta_i,d) / pi`` over the directi
 which element ``i`` sees element ``j`` (normalised per receiver so that each row plus its escaping
 weight sums to one), and ``env[i]``, the weight of the directions along which ``i`` sees nothing
 (they gather the environment).  The gathering step of the discretised radiosity equation is then
-``L_in(i) = (A L)(i) + env(i) * L_env``.
+``L_in(i) = (A L)(i) + env(i) * L_env`` for a constant environment, and
+``L_in(i) = (A L)(i) + env_L(i)`` in general, where ``env_L(i) = sum_d w_id Le(omega_d)`` (same
+normalisation) gathers the environment's radiance in each escaping direction (an envmap, a sky).
 """
 
 from __future__ import annotations
@@ -47,6 +49,10 @@ class Transport:
     #: Optional receiver footprint (n, n), row-stochastic (:mod:`.footprint`): the gathered
     #: light is then ``F (A L)``.
     F: sp.csr_matrix | None = None
+    #: Optional (n, 3) environment radiance gathered by the escaping directions,
+    #: ``sum_d w_id Le(omega_d)`` (rows normalised like ``A`` and ``env``); built when the
+    #: transport is given the environment (``env=`` of the builders).
+    env_L: np.ndarray | None = None
 
     def gather(self, L: np.ndarray) -> np.ndarray:
         """Gathered radiance ``A L`` (``F (A L)`` with a footprint) for (n,) or (n, c) ``L``."""
@@ -58,6 +64,18 @@ class Transport:
         """Weight of the environment per receiver, (n,): ``env`` (``F env`` with a footprint)."""
         return self.env if self.F is None else self.F @ self.env
 
+    def environment(self, L_env=None) -> np.ndarray:
+        """Gathered environment radiance per receiver, (n, 3): ``env_L`` (``F env_L`` with a
+        footprint) when the transport has it, plus ``env_seen * L_env`` for a constant
+        radiance ``L_env`` (3,) (zero when omitted)."""
+        n = self.A.shape[0]
+        out = np.zeros((n, 3))
+        if self.env_L is not None:
+            out += self.env_L if self.F is None else self.F @ self.env_L
+        if L_env is not None:
+            out += self.env_seen[:, None] * np.asarray(L_env, dtype=np.float64)[None, :]
+        return out
+
     @property
     def pairs(self) -> int:
         """Element-direction pairs per sweep: each element gathers along the ``D / 2``
@@ -68,8 +86,9 @@ class Transport:
     def memory_bytes(self) -> int:
         F = 0 if self.F is None else self.F.data.nbytes + self.F.indices.nbytes + \
             self.F.indptr.nbytes
+        envL = 0 if self.env_L is None else self.env_L.nbytes
         return int(self.A.data.nbytes + self.A.indices.nbytes + self.A.indptr.nbytes
-                   + self.env.nbytes + F)
+                   + self.env.nbytes + F + envL)
 
 
 class PairAccumulator:
@@ -79,23 +98,36 @@ class PairAccumulator:
     back of a one-sided surface (it gathers nothing).  ``covered[i]`` sums all the weights of
     receiver ``i`` (hits, escapes and blocked rays): rows are divided by it at the end, so that
     every receiver's weights sum to one (energy is conserved exactly in a closed scene).
+    ``env_L`` (n, 3) sums ``w * Le`` over the escaping samples given their environment radiance
+    ``Le`` (``add(..., Le=)``); it stays None when no sample came with one.
     """
 
     def __init__(self, n: int):
         self.n = n
         self.A = sp.csr_matrix((n, n))
         self.env = np.zeros(n)
+        self.env_L: np.ndarray | None = None
         self.covered = np.zeros(n)
         self._batch: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._size = 0
         self.samples = 0
         self.blocked = 0
 
-    def add(self, recv: np.ndarray, src: np.ndarray, w: np.ndarray) -> None:
+    def add(self, recv: np.ndarray, src: np.ndarray, w: np.ndarray,
+            Le: np.ndarray | None = None) -> None:
+        """Add samples; ``Le`` (k, 3) or (3,): the environment's radiance in each sample's
+        direction (only the escaping samples' values are used)."""
         self.samples += len(recv)
         self.blocked += int((src == -2).sum())
         esc = src == -1
         self.env += np.bincount(recv[esc], weights=w[esc], minlength=self.n)
+        if Le is not None:
+            Le = np.broadcast_to(np.asarray(Le, dtype=np.float64), (len(recv), 3))[esc]
+            if self.env_L is None:
+                self.env_L = np.zeros((self.n, 3))
+            for c in range(3):
+                self.env_L[:, c] += np.bincount(recv[esc], weights=w[esc] * Le[:, c],
+                                                minlength=self.n)
         hit = src >= 0
         self._batch.append((recv[hit], src[hit], w[hit]))
         self._size += int(hit.sum())
@@ -120,4 +152,5 @@ class PairAccumulator:
         A.sort_indices()
         stats = dict(stats, samples=self.samples, blocked=self.blocked, nnz=int(A.nnz),
                      uncovered=int((self.covered == 0).sum()))
-        return Transport(A, self.env * scale, method, directions, seconds, stats)
+        env_L = None if self.env_L is None else self.env_L * scale[:, None]
+        return Transport(A, self.env * scale, method, directions, seconds, stats, env_L=env_L)

@@ -124,20 +124,45 @@ def gather_direction(els: Elements, omega: np.ndarray, weight: float, spacing: f
         Number of non-empty lines.
     """
     n = len(els)
+    e, line, t, d, eps = _sorted_entries(els, omega, spacing)
+    k = len(e)
+    src = _find_sources(els, e, line, t, d, eps, max_skip)
+    is_recv = d != 0
+    w = _line_weights(els, e, weight, spacing)
+    covered = np.bincount(e[is_recv], weights=w[is_recv], minlength=n)
+    lines = int(k > 0) + int(np.count_nonzero(line[1:] != line[:-1]))  # sorted by line
+    return e[is_recv], src[is_recv], w[is_recv], covered, lines
+
+
+def _sorted_entries(els: Elements, omega: np.ndarray, spacing: float):
+    """The line entries of ``omega`` sorted by line, then along it (:func:`line_entries`).
+
+    Returns ``e``, ``line``, ``t`` (sorted), ``d = n_e . omega`` of each entry and the tie
+    distance ``eps``.
+    """
     e, line, t = line_entries(els, omega, spacing)
     ndw = els.n @ omega
     # at equal t, entries facing +omega come first: a receiver's touching neighbour (a shared
-    # edge) then lies on the side it gathers from (see the tie rules below)
+    # edge) then lies on the side it gathers from (see the tie rules in _find_sources)
     # (t is quantised to eps for the tie rule, so that rounding cannot split a tie)
     eps = 1e-4 * els.grid.h  # entries closer than this along the ray touch each other
     order = np.lexsort((-ndw[e], np.rint(t / eps), line))
     e, line, t = e[order], line[order], t[order]
+    return e, line, t, ndw[e], eps
+
+
+def _find_sources(els: Elements, e, line, t, d, eps: float, max_skip: int) -> np.ndarray:
+    """Source element of each sorted entry along the direction it faces (``sign d > 0``).
+
+    Each receiver walks along its line, at most ``max_skip`` entries, towards the side its
+    normal faces.  Returns ``src`` (k,) int64: the source element, -1 escaped (off the end of
+    the line, also for entries with ``d = 0``), -2 blocked (a back face, or unresolved).
+    """
     k = len(e)
     grp = els.group[e]
     shp, sde, ijk = els.shape[e], els.side[e], els.ijk[e]
     P = els.p[e]
     Nn = els.n[e]
-    d = ndw[e]
     src = np.full(k, -1, np.int64)
     same_next = np.zeros(k, bool)
     same_next[:-1] = (line[1:] == line[:-1]) & (np.abs(t[1:] - t[:-1]) <= eps)
@@ -177,23 +202,24 @@ def gather_direction(els: Elements, omega: np.ndarray, weight: float, spacing: f
             keep = ~found & same_line
             pending, m = pending[keep], m[keep] + sign
         src[pending] = -2  # too many own-surface entries in a row: treat as blocked
+    return src
+
+
+def _line_weights(els: Elements, e, weight: float, spacing: float) -> np.ndarray:
+    """Weight of one line's sample at each entry: ``weight s^2 / (pi A_e)``."""
     # Each line stands for the s x s bundle of rays around its centre ray.  Element i is met
     # by A_i |n_i . omega| / s^2 lines on average, so one line carries the weight
     # (dOmega |n.omega| / pi) / (A_i |n.omega| / s^2) = dOmega s^2 / (pi A_i): an unbiased
     # estimate even for directions that happen to meet an element with no line at all
     # (dividing by the actual count instead would give grazing directions, which miss small
     # elements most often, too little weight: +23% on the parallel-plates view factor).
-    is_recv = d != 0
     s2 = (spacing * els.grid.h) ** 2
-    w = (weight * s2 / np.pi) / np.maximum(els.area[e], 1e-300)
-    covered = np.bincount(e[is_recv], weights=w[is_recv], minlength=n)
-    lines = int(k > 0) + int(np.count_nonzero(line[1:] != line[:-1]))  # sorted by line
-    return e[is_recv], src[is_recv], w[is_recv], covered, lines
+    return (weight * s2 / np.pi) / np.maximum(els.area[e], 1e-300)
 
 
 def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, spacing: float = DEFAULT_SPACING,
           max_skip: int = DEFAULT_MAX_SKIP, threads: int | None = None,
-          progress=None) -> Transport:
+          progress=None, env=None) -> Transport:
     """Discrete-lines transport over the half direction set ``omega`` (D/2, 3), ``dOmega`` (D/2,).
 
     Each half direction stands for itself and its antipode (equal weights).
@@ -208,8 +234,13 @@ def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, spacing: float =
         Worker threads for the per-direction set-up (default: CPU count).
     progress : callable(int), optional
         Called with the number of directions done after each one.
+    env : callable((k, 3) directions) -> (k, 3) radiance, optional
+        The environment's radiance looking along each direction, evaluated once for ``omega``
+        and once for ``-omega``: a receiver facing ``+omega`` escapes along ``+omega``, the
+        others along ``-omega``; it fills ``Transport.env_L``.
     """
     t0 = time.perf_counter()
+    Le = None if env is None else (np.asarray(env(omega), float), np.asarray(env(-omega), float))
     n = len(els)
     acc = PairAccumulator(n)
     lines = 0
@@ -220,7 +251,8 @@ def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, spacing: float =
 
     with ThreadPoolExecutor(max_workers=threads) as pool:
         for done, (recv, src, w, covered, nl) in enumerate(pool.map(one, range(len(omega)))):
-            acc.add(recv, src, w)
+            acc.add(recv, src, w, None if Le is None else np.where(
+                (els.n[recv] @ omega[done] > 0)[:, None], Le[0][done], Le[1][done]))
             acc.covered += covered
             lines += nl
             if progress:

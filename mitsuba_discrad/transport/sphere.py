@@ -193,7 +193,7 @@ def _march(dev, recv, oidx, didx):
 
 
 def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, *, rays_per_element: int = 1,
-          progress=None, batch: int = DEFAULT_BATCH, seed: int = 0) -> Transport:
+          progress=None, batch: int = DEFAULT_BATCH, seed: int = 0, env=None) -> Transport:
     """Discrete-sphere transport over the full direction set.
 
     Parameters
@@ -213,6 +213,9 @@ def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, *, rays_per_elem
         Rays per Dr.Jit launch (memory ~ 50 bytes per ray).
     seed : int
         Seed of the jittered origins.
+    env : callable((k, 3) directions) -> (k, 3) radiance, optional
+        The environment's radiance looking along each direction; evaluated once per direction,
+        it fills ``Transport.env_L`` (the escaping rays gather it).
 
     Returns
     -------
@@ -230,6 +233,7 @@ def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, *, rays_per_elem
     if rpe < 1:
         raise ValueError(f"rays_per_element must be >= 1, got {rays_per_element}")
     n, D = len(els), len(omega)
+    Le = None if env is None else np.asarray(env(omega), dtype=np.float64)
     bm = BrickMap.build(els)
     dev = _Device(els, bm, ray_origins(els, rpe, seed), omega)
     acc = PairAccumulator(n)
@@ -245,7 +249,7 @@ def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, *, rays_per_elem
         acc.covered += np.bincount(ii, weights=w, minlength=n) * rpe
         for r in range(rpe):
             src, steps = dev.march(ii, r * n + ii, d0 + dd)
-            acc.add(ii, src.astype(np.int64), w)
+            acc.add(ii, src.astype(np.int64), w, None if Le is None else Le[d0 + dd])
             rays += len(src)
             escaped += int((src == -1).sum())
             steps_total += int(steps.sum(dtype=np.int64))

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import DiscradError, ParameterError
-from ..scene.materials import eval_reflectance
+from ..scene.materials import eval_emission, eval_reflectance
 from ..scene.model import SceneModel
 
 #: The 26 lattice directions (unit), used to bin facet orientations.
@@ -380,7 +380,8 @@ def _element_keys(grid: Grid, T, N, fshape, tri, P, S: int):
 
 
 def _sample_values(scene: SceneModel, sshape, sface, bary):
-    """Reflectance and emitted radiance at every sample (shape, face, barycentric), (s, 3) each."""
+    """Reflectance and emitted radiance at every sample (shape, face, barycentric), (s, 3) each:
+    textured reflectance and textured area emitters are evaluated at the sample's ``uv``."""
     rho_s = np.zeros((len(sshape), 3))
     E_s = np.zeros((len(sshape), 3))
     for si, s in enumerate(scene.shapes):
@@ -388,7 +389,7 @@ def _sample_values(scene: SceneModel, sshape, sface, bary):
         if not m.any():
             continue
         rho_s[m] = eval_reflectance(s, sface[m], bary[m]) if s.textured else s.rho[sface[m]]
-        E_s[m] = s.Le[sface[m]]
+        E_s[m] = eval_emission(s, sface[m], bary[m]) if s.emitting else 0.0
     return rho_s, E_s
 
 
