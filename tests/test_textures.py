@@ -12,7 +12,7 @@ import pytest
 
 from mitsuba_discrad import load_scene
 from mitsuba_discrad.compare.metrics import relmse
-from mitsuba_discrad.display import subdivide
+from mitsuba_discrad.display import attributes, subdivide
 from mitsuba_discrad.display.meshes import MeshParams, display_meshes, with_texcoords
 from mitsuba_discrad.errors import SceneError
 from mitsuba_discrad.render.images import (
@@ -34,8 +34,8 @@ def test_split_midpoint_uv_is_the_mean_of_its_edge():
     uv = np.array([[0.1, 0.2], [0.9, 0.3], [0.2, 0.8]])
     V2, F2, st = subdivide.uniform_subdivide(V, F, max_edge=3.0)
     assert len(V2) > 3
-    B = subdivide.corner_barycentrics(V, F, V2, F2, st["origin"])
-    cuv = subdivide.corner_values(uv, F, st["origin"], B)
+    B = attributes.corner_barycentrics(V, F, V2, F2, st["origin"])
+    cuv = attributes.corner_values(uv, F, st["origin"], B)
     # the first split is the longest edge (1, 2): its midpoint is vertex 3
     np.testing.assert_allclose(V2[3], V[[1, 2]].mean(0))
     corners = F2 == 3

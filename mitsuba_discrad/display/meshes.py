@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import subdivide, transfer
+from . import attributes, subdivide, transfer
 from .point_radiance import DEFAULT_MIN_COS, DEFAULT_RADIUS, ElementIndex
 
 MESH_MODES = ("adaptive", "uniform", "original")
@@ -154,9 +154,9 @@ def with_vertex_attributes(shape, V, F, vals, back, origin):
     attrs = [a for a in (uv, normals) if a is not None]
     if not attrs:
         return V, F, vals, back, None, None
-    B = subdivide.corner_barycentrics(shape.V, shape.F, V, F, origin)
-    corners = subdivide.corner_values(np.concatenate(attrs, axis=1), shape.F, origin, B)
-    vid, F, out = subdivide.split_by_corner_values(F, corners)
+    B = attributes.corner_barycentrics(shape.V, shape.F, V, F, origin)
+    corners = attributes.corner_values(np.concatenate(attrs, axis=1), shape.F, origin, B)
+    vid, F, out = attributes.split_by_corner_values(F, corners)
     if uv is not None:
         uv, out = out[:, :2], out[:, 2:]
     if normals is not None:
