@@ -74,8 +74,27 @@ def make_sensor(mi_scene, res=None, spp: int = 16, seed: int = 0, to_world=None)
     d = _sensor_values(mi.traverse(s))
     d.update({"type": SENSOR_PLUGINS[s.class_name()],
               "to_world": mi.ScalarTransform4f(np.asarray(to_world, np.float64).tolist()),
-              "film": _film_dict(film, res), "sampler": s.sampler().clone()})
+              "film": _film_dict(film, res), "sampler": _sampler(s.sampler(), spp, seed)})
     return mi.load_dict(d)
+
+
+#: Mitsuba sampler classes -> plugin names (rebuilt with the render's spp and seed)
+SAMPLER_PLUGINS = {"IndependentSampler": "independent", "StratifiedSampler": "stratified",
+                   "MultijitterSampler": "multijitter", "OrthogonalSampler": "orthogonal",
+                   "LowDiscrepancySampler": "ldsampler"}
+
+
+def _sampler(sampler, spp: int, seed: int):
+    """The scene's kind of sampler with ``spp`` samples and base seed ``seed`` (a clone of it,
+    with the sample count set, for a kind not listed in :data:`SAMPLER_PLUGINS`)."""
+    import mitsuba as mi
+
+    kind = SAMPLER_PLUGINS.get(sampler.class_name())
+    if kind is not None:
+        return mi.load_dict({"type": kind, "sample_count": int(spp), "seed": int(seed)})
+    out = sampler.clone()
+    out.set_sample_count(int(spp))
+    return out
 
 
 def _sensor_values(params) -> dict:
