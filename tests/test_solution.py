@@ -36,6 +36,20 @@ def test_solve_json_contract(solved):
         assert abs(s["area"] - 1.0) < 1e-9
 
 
+def test_solve_seconds_cover_every_stage(solved):
+    """``seconds`` accounts for the whole command: the solve's stages, the display meshes and
+    the solution files add up to ``total``, which the command's wall time bounds."""
+    _, info = solved
+    sec = info["seconds"]
+    assert {"load", "voxelise", "transport", "solve", "meshes", "write"} <= sec.keys()
+    parts = [v for k, v in sec.items() if k not in ("total", "solve_total", "command",
+                                                     "startup")]
+    assert sec["total"] == pytest.approx(sum(parts), rel=1e-9)
+    assert sec["total"] > sec["solve_total"]
+    assert sec["total"] <= sec["command"] < sec["total"] + 0.5
+    assert sec["startup"] is None or sec["startup"] >= 0
+
+
 def test_solution_directory(solved):
     out, info = solved
     manifest = solution.read_manifest(out, scene=load_scene("furnace"))

@@ -184,3 +184,20 @@ def test_direct_light_inside_a_curved_shell(resolution):
     inside = (els.shape == els.shape_ids.index("shell")) & (els.side == 1)
     D = np.average(r.D[inside], axis=0, weights=els.area[inside])
     np.testing.assert_allclose(D, rho * Le * (a / R) ** 2, rtol=0.01)
+
+
+def test_bench_reports_every_stage_against_the_sweeps():
+    """``discrad bench`` (solve.bench.run): each stage's time, its ratio to the sweeps' time,
+    and a growth exponent per stage, on a two-step ladder."""
+    from mitsuba_discrad.solve.bench import STAGES, run
+
+    out = run("plates", ladder=((12, 2.0), (20, 2.0)))
+    assert len(out["runs"]) == 2
+    for row in out["runs"]:
+        st = row["stages"]
+        assert set(STAGES) == st.keys() and all(v > 0 for v in st.values())
+        for k in STAGES:
+            assert row["ratio_to_sweeps"][k] == pytest.approx(st[k] / st["solve"])
+        assert row["transport_seconds"] == st["transport"]
+    assert out["runs"][1]["elements"] > out["runs"][0]["elements"]
+    assert all(isinstance(out["growth_exponent"][f"stage_{k}"], float) for k in STAGES)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import click
 
 from ..solve.pipeline import Params
@@ -38,16 +40,22 @@ def build_meshes(result, mesh_params, prog):
 @click.option("--quiet", is_flag=True, help="No progress bars.")
 def solve(scene, out_dir, defines, as_json, quiet, **opts):
     """Voxelise SCENE, build the transport, solve the discrete radiosity equation."""
-    from ..solution import format as solution
+    from ..solution.format import Solution
     from ..solve import pipeline
 
+    t_start = time.perf_counter()
     mesh_params = make_mesh_params(opts)
     params = make_params(**opts)
     with Progress(enabled=not quiet) as prog:
         result = pipeline.solve_scene(scene, params, progress=prog, **parse_defines(defines))
+        t = time.perf_counter()
         meshes = build_meshes(result, mesh_params, prog)
-    solution.write(result, out_dir, meshes, mesh_params)
+        t_meshes = time.perf_counter() - t
+    t = time.perf_counter()
+    Solution.from_result(result, meshes, mesh_params).write(out_dir)
+    t_write = time.perf_counter() - t
     info = result.summary()
+    info["seconds"] = command_seconds(result.seconds, t_start, meshes=t_meshes, write=t_write)
     info["solution"] = str(out_dir)
 
     def human(o):
@@ -56,10 +64,43 @@ def solve(scene, out_dir, defines, as_json, quiet, **opts):
         for s in o["shapes"]:
             r = ", ".join(f"{x:.5f}" for x in s["mean_radiance"])
             click.echo(f"  {s['id']:20s} mean radiance ({r})")
-        t = ", ".join(f"{k} {v:.2f}s" for k, v in o["seconds"].items())
+        t = ", ".join(f"{k} {v:.2f}s" for k, v in o["seconds"].items() if v is not None)
         click.echo(f"times: {t}; solution written to {o['solution']}", err=True)
 
     emit(info, as_json, human)
+
+
+def process_startup_seconds() -> float | None:
+    """Seconds from the process's start to now (Linux ``/proc``), else None."""
+    try:
+        with open("/proc/self/stat") as f:
+            start_ticks = int(f.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime") as f:
+            uptime = float(f.read().split()[0])
+        import os
+
+        return uptime - start_ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def command_seconds(solve_seconds: dict, t_start: float, **stages) -> dict:
+    """Every second of the command: the solve's stages, then ``stages`` (display meshes,
+    files, ...), ``total`` (all of them), ``command`` (wall time since the command started:
+    the total plus option parsing and the progress display) and ``startup`` (interpreter and
+    imports before the command started; None where ``/proc`` is not there).
+
+    The solve's own ``total`` is kept as ``solve_total``.
+    """
+    out = {k: v for k, v in solve_seconds.items() if k != "total"}
+    out["solve_total"] = solve_seconds.get("total")
+    out.update(stages)
+    out["total"] = sum(v for k, v in out.items() if k != "solve_total")
+    now = time.perf_counter()
+    out["command"] = now - t_start
+    up = process_startup_seconds()
+    out["startup"] = None if up is None else max(up - out["command"], 0.0)
+    return out
 
 
 @click.command("bench")
@@ -75,18 +116,26 @@ def bench(scene, method, quick, as_json):
     ladder = ((24, 3.0), (32, 3.0), (48, 3.0)) if quick else B.DEFAULT_LADDER
 
     def log(row):
+        st, q = row["stages"], row["ratio_to_sweeps"]
+        stages = ", ".join(f"{k} {st[k]:.2f}s ({q[k]:.1f}x)" for k in ("voxelise", "transport",
+                                                                       "direct"))
         click.echo(f"res {row['resolution']:4d} R {row['sphere_radius']:4.1f}: "
-                   f"{row['elements']:7d} elements x {row['directions']:5d} directions, "
-                   f"set-up {row['transport_seconds']:6.2f}s, sweep "
-                   f"{1e3 * row['sweep_seconds']:7.2f} ms, "
+                   f"{row['elements']:7d} elements x {row['directions']:5d} directions; "
+                   f"{stages}; sweeps {st['solve']:.2f}s ({row['iterations']} x "
+                   f"{1e3 * row['sweep_seconds']:.2f} ms), "
                    f"{row['updates_per_second']:.3g} updates/s", err=True)
 
     out = B.run(scene, ladder, method, log=log)
 
     def human(o):
         g = o["growth_exponent"]
-        click.echo(f"growth exponent (time ~ (elements x directions)^k): sweep {g['sweep']:.2f}, "
-                   f"set-up {g['transport']:.2f}, total {g['total']:.2f}")
+        def fmt(v):
+            return "n/a" if v is None else f"{v:.2f}"
+
+        click.echo(f"growth exponent (time ~ (elements x directions)^k): sweep "
+                   f"{fmt(g['sweep'])}, set-up {fmt(g['transport'])}, direct "
+                   f"{fmt(g['stage_direct'])}, voxelise {fmt(g['stage_voxelise'])}, total "
+                   f"{fmt(g['total'])}")
         u = o["updates_per_second_at_100k_256"]
         click.echo("updates/s at >= 100k elements and >= 256 directions: "
                    + (f"{u:.3g}" if u else "not measured (ladder too small)"))
