@@ -2,8 +2,9 @@
 
 The checked plugin parameters (:func:`read_params`), the solution binding
 (:class:`SolutionIntegrator`: a solution given in XML is attached to the scene's meshes once),
-the Gouraud-interpolated incident radiance of the side a ray hits (:func:`incident`), and the
-facet overlay (:func:`facet_mask`, lines a given number of pixels wide).
+the Gouraud-interpolated incident radiance of the side a ray hits (:func:`incident`: total, or its
+indirect part), the power heuristic (:func:`mis_weight`), and the facet overlay
+(:func:`facet_mask`, lines a given number of pixels wide).
 """
 
 from __future__ import annotations
@@ -12,11 +13,20 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from mitsuba_discrad.errors import SolutionError
+from mitsuba_discrad.render.images import DIRECT_LIGHT
 from mitsuba_discrad.solution.binding import attach
-from mitsuba_discrad.solution.format import ATTR_LIN, ATTR_LIN_BACK
+from mitsuba_discrad.solution.format import (
+    ATTR_LIN,
+    ATTR_LIN_BACK,
+    ATTR_LIN_IND,
+    ATTR_LIN_IND_BACK,
+)
 
-PARAMS = ("solution", "max_depth", "glossy", "facets", "facet_width", "hide_emitters")
+PARAMS = ("solution", "max_depth", "glossy", "facets", "facet_width", "hide_emitters",
+          "direct")
 GLOSSY_MODES = ("trace", "radiosity")
+DIRECT_MODES = DIRECT_LIGHT  # the ``direct`` parameter: radiosity (default) or render
 
 
 def read_params(props, allowed=PARAMS, name="discrad"):
@@ -32,6 +42,7 @@ def read_params(props, allowed=PARAMS, name="discrad"):
         "solution": props.get("solution", ""),
         "max_depth": int(props.get("max_depth", 8)),
         "glossy": props.get("glossy", "trace"),
+        "direct": props.get("direct", DIRECT_MODES[0]),
         "facets": bool(props.get("facets", False)),
         "facet_width": float(props.get("facet_width", 1.0)),
         "hide_emitters": bool(props.get("hide_emitters", False)),
@@ -41,6 +52,9 @@ def read_params(props, allowed=PARAMS, name="discrad"):
     if out["glossy"] not in GLOSSY_MODES:
         raise ValueError(f"{name} integrator: glossy={out['glossy']!r} is not allowed; "
                          f"allowed: {', '.join(GLOSSY_MODES)}")
+    if out["direct"] not in DIRECT_MODES:
+        raise ValueError(f"{name} integrator: direct={out['direct']!r} is not allowed; "
+                         f"allowed: {', '.join(DIRECT_MODES)}")
     if out["facet_width"] <= 0:
         raise ValueError(f"{name} integrator: facet_width must be > 0, got "
                          f"{out['facet_width']}")
@@ -124,12 +138,33 @@ def facet_mask(si, width_world):
     return is_mesh & (d < width_world)
 
 
-def incident(si, ray, active):
-    """Interpolated incident radiance of the side of the surface the ray hit."""
+def incident(si, ray, active, indirect: bool = False):
+    """Interpolated incident radiance of the side of the surface the ray hit; with
+    ``indirect``, its indirect part (``vertex_LinInd``: no emitters, no environment)."""
+    front, back_name = (ATTR_LIN_IND, ATTR_LIN_IND_BACK) if indirect else (ATTR_LIN,
+                                                                          ATTR_LIN_BACK)
     back = dr.dot(si.n, ray.d) > 0
-    front_val = si.shape.eval_attribute_3(ATTR_LIN, si, active & ~back)
-    back_val = si.shape.eval_attribute_3(ATTR_LIN_BACK, si, active & back)
+    front_val = si.shape.eval_attribute_3(front, si, active & ~back)
+    back_val = si.shape.eval_attribute_3(back_name, si, active & back)
     return dr.select(back, back_val, front_val)
+
+
+def mis_weight(pdf_a, pdf_b):
+    """The power heuristic ``a^2 / (a^2 + b^2)`` (0 where it is not finite), as Mitsuba's."""
+    a2, b2 = dr.square(pdf_a), dr.square(pdf_b)
+    w = a2 / (a2 + b2)
+    return dr.select(dr.isfinite(w), w, 0.0)
+
+
+def check_indirect(scene) -> None:
+    """Refuse a scene whose solved meshes carry ``vertex_Lin`` but not ``vertex_LinInd``
+    (a solution written before ``direct=render``)."""
+    old = [sh.id() for sh in scene.shapes()
+           if sh.is_mesh() and sh.has_attribute(ATTR_LIN) and not sh.has_attribute(ATTR_LIN_IND)]
+    if old:
+        raise SolutionError(f"discrad integrator: direct='render' needs the indirect incident "
+                            f"radiance ({ATTR_LIN_IND}), which the meshes {old[:5]} have not: the "
+                            f"solution was written by an older mitsuba-discrad; solve again")
 
 
 def bsdf_context(mask: int) -> mi.BSDFContext:
@@ -149,6 +184,7 @@ class SolutionIntegrator(mi.SamplingIntegrator):
         self.facets = p["facets"]
         self.facet_width = p["facet_width"]
         self.hide_emitters = p["hide_emitters"]
+        self.direct = p["direct"]
         self._bound = set()
 
     def bind(self, scene) -> None:
@@ -158,6 +194,8 @@ class SolutionIntegrator(mi.SamplingIntegrator):
             return
         if self.solution:
             attach(scene, self.solution)
+        if self.direct == "render":
+            check_indirect(scene)
         self._bound.add(id(scene))
 
     def aov_names(self):

@@ -21,6 +21,14 @@ Hybrid discrete radiosity (:monosp:`discrad`)
    - ``trace``: glossy lobes are sampled and followed like specular ones; ``radiosity``: they are
      treated as diffuse (they take the precomputed radiance, weighted by their albedo).
      (Default: ``trace``)
+ * - direct
+   - |string|
+   - ``radiosity``: the direct light too comes from the solution (``vertex_Lin``); ``render``:
+     it is rendered per pixel, by Mitsuba's emitter sampling with a shadow ray at every diffuse
+     or glossy hit, combined by MIS (power heuristic) with BSDF sampling as in Mitsuba's
+     ``path``, every emitter type; the diffuse lobe then takes only the *indirect* incident
+     radiance of the solution (``vertex_LinInd``: solutions written before it are refused).
+     (Default: ``radiosity``)
  * - facets
    - |bool|
    - Draw the facet edges of the meshes over the image (the seed's facet view). (Default: false)
@@ -41,6 +49,13 @@ This is the seed's ray-traced display mode. One camera ray per sample; at every 
 * the *delta* part (and the glossy part with ``glossy=trace``) is sampled with Mitsuba's BSDF and
   followed: reflection and transparency rays, recursively, up to ``max_depth``.
 
+With ``direct=render`` (the two-pass method of Wallace, Cohen & Greenberg 1987), at every hit with
+a diffuse or glossy lobe one emitter sample (``scene.sample_emitter_direction``, visibility tested)
+is weighted by each lobe's BSDF value and MIS weight against that lobe's own sampling (1 for delta
+emitters); the diffuse lobe's sampled direction is traced once more, only to count the emitter it
+meets (environment included) with its MIS weight, and weights the indirect ``vertex_LinInd``;
+emitters met by the followed (glossy) rays get their MIS weight too, as Mitsuba's ``path`` does.
+
 What it does not do: light that reaches a diffuse surface through or off a specular object
 (caustics, the bright spot under a glass sphere, light through a window pane) is missing, because
 the radiosity pass treats every surface as diffuse and specular ones as black; shadows of glass
@@ -56,9 +71,57 @@ from mitsuba_discrad.integrators.common import (
     bsdf_context,
     facet_mask,
     incident,
+    mis_weight,
     pixel_footprint,
     pixel_offset,
 )
+
+
+def lobe_contexts(glossy: str):
+    """``(diffuse, traced)`` BSDF contexts: the lobes that take the radiosity (diffuse, and
+    glossy with ``glossy="radiosity"``) and the lobes that are sampled and followed (delta, and
+    glossy with ``glossy="trace"``)."""
+    F = mi.BSDFFlags
+    diffuse_mask = F.DiffuseReflection | F.DiffuseTransmission
+    traced_mask = F.Delta
+    if glossy == "trace":
+        traced_mask = traced_mask | F.Glossy
+    else:
+        diffuse_mask = diffuse_mask | F.Glossy
+    return bsdf_context(diffuse_mask), bsdf_context(traced_mask)
+
+
+def emitted(scene, si, prev_si, prev_pdf, prev_delta):
+    """Emission met at ``si`` by a ray sampled at ``prev_si`` with density ``prev_pdf``,
+    MIS-weighted against emitter sampling there (weight 1 after a delta lobe or the camera)."""
+    ds = mi.DirectionSample3f(scene, si=si, ref=prev_si)
+    em_pdf = scene.pdf_emitter_direction(prev_si, ds, ~prev_delta)
+    return mis_weight(prev_pdf, em_pdf) * ds.emitter.eval(si)
+
+
+def emitter_sample(scene, sampler, si, bsdf, contexts, active):
+    """Direct light by one emitter sample with a shadow ray: ``sum over lobes of f cos Le / pdf
+    x MIS(emitter pdf, that lobe's pdf)`` (1 for a delta emitter), zero for a BSDF without a
+    diffuse or glossy lobe."""
+    active_em = active & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
+    ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(), True, active_em)
+    active_em &= ds.pdf != 0.0
+    wo = si.to_local(ds.d)
+    out = mi.Spectrum(0.0)
+    for ctx in contexts:
+        value, pdf = bsdf.eval_pdf(ctx, si, wo, active_em)
+        out += value * dr.select(ds.delta, 1.0, mis_weight(ds.pdf, pdf))
+    return dr.select(active_em, out * em_weight, 0.0)
+
+
+def sampled_emission(scene, si, bs, active):
+    """The emitter (or environment) met by the direction ``bs`` sampled at ``si``, MIS-weighted
+    against emitter sampling (the diffuse lobe's half of the direct light; the ray goes no
+    further)."""
+    si_next = scene.ray_intersect(si.spawn_ray(si.to_world(bs.wo)), active)
+    ds = mi.DirectionSample3f(scene, si=si_next, ref=si)
+    em_pdf = scene.pdf_emitter_direction(si, ds, active)
+    return dr.select(active, mis_weight(bs.pdf, em_pdf) * ds.emitter.eval(si_next, active), 0.0)
 
 
 class DiscradIntegrator(SolutionIntegrator):
@@ -69,18 +132,16 @@ class DiscradIntegrator(SolutionIntegrator):
         self.max_depth = self.params["max_depth"]
         self.glossy = self.params["glossy"]
 
-    @dr.syntax
     def sample(self, scene, sampler, ray, medium=None, active=True):
         self.bind(scene)
-        F = mi.BSDFFlags
-        diffuse_mask = F.DiffuseReflection | F.DiffuseTransmission
-        traced_mask = F.Delta
-        if self.glossy == "trace":
-            traced_mask = traced_mask | F.Glossy
-        else:
-            diffuse_mask = diffuse_mask | F.Glossy
-        ctx_diffuse = bsdf_context(diffuse_mask)
-        ctx_traced = bsdf_context(traced_mask)
+        if self.direct == "render":
+            return self.sample_render(scene, sampler, ray, active)
+        return self.sample_radiosity(scene, sampler, ray, active)
+
+    @dr.syntax
+    def sample_radiosity(self, scene, sampler, ray, active=True):
+        """``direct=radiosity``: the solution's incident radiance, direct light included."""
+        ctx_diffuse, ctx_traced = lobe_contexts(self.glossy)
         # half the line on each side of an edge: lines facet_width pixels wide
         facet_width = 0.5 * self.facet_width * pixel_footprint(scene, sampler, ray)
         facet_offset = 0.5 * self.facet_width * pixel_offset(scene, sampler, ray)
@@ -119,9 +180,58 @@ class DiscradIntegrator(SolutionIntegrator):
             L = dr.select(facet, 0.02 + 0.3 * L, L)
         return L, valid, []
 
+    @dr.syntax
+    def sample_render(self, scene, sampler, ray, active=True):
+        """``direct=render``: emitter sampling + MIS per hit, the solution's indirect light."""
+        ctx_diffuse, ctx_traced = lobe_contexts(self.glossy)
+        contexts = (ctx_diffuse, ctx_traced) if self.glossy == "trace" else (ctx_diffuse,)
+        facet_width = 0.5 * self.facet_width * pixel_footprint(scene, sampler, ray)
+        facet_offset = 0.5 * self.facet_width * pixel_offset(scene, sampler, ray)
+
+        ray = mi.Ray3f(ray)
+        L = mi.Spectrum(0.0)
+        beta = mi.Spectrum(1.0)
+        depth = mi.UInt32(0)
+        active = mi.Bool(active)
+        facet = mi.Bool(False)
+        prev_si = dr.zeros(mi.SurfaceInteraction3f)
+        prev_pdf = mi.Float(1.0)
+        prev_delta = mi.Bool(True)
+        while dr.hint(active, max_iterations=-1, label="discrad (direct=render)"):
+            si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
+            show_emitter = (depth > 0) | (not self.hide_emitters)
+            L += dr.select(show_emitter,
+                           beta * emitted(scene, si, prev_si, prev_pdf, prev_delta), 0.0)
+            hit = si.is_valid()
+            if self.facets:
+                facet |= (depth == 0) & hit & facet_mask(si, facet_width * si.t + facet_offset)
+            bsdf = si.bsdf(ray)
+            # direct light: one emitter sample, weighted per lobe
+            L += beta * emitter_sample(scene, sampler, si, bsdf, contexts, hit)
+            # diffuse part: the solution's indirect light + the emitter its direction meets
+            bs_d, w_d = bsdf.sample(ctx_diffuse, si, sampler.next_1d(), sampler.next_2d(), hit)
+            on_d = hit & (bs_d.pdf > 0)
+            Lin = incident(si, ray, on_d, indirect=True) + sampled_emission(scene, si, bs_d, on_d)
+            L += dr.select(on_d, beta * w_d * Lin, 0.0)
+            # specular (and glossy) part: sampled and followed
+            bs, w = bsdf.sample(ctx_traced, si, sampler.next_1d(), sampler.next_2d(), hit)
+            beta *= w
+            ray = si.spawn_ray(si.to_world(bs.wo))
+            prev_si = si
+            prev_pdf = bs.pdf
+            prev_delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+            depth += 1
+            q = dr.minimum(dr.max(beta), 0.95)
+            rr = (depth >= 5) & (sampler.next_1d() >= q)
+            beta = dr.select(depth >= 5, beta / dr.maximum(q, 1e-6), beta)
+            active = hit & (bs.pdf > 0) & (dr.max(beta) > 0) & (depth < self.max_depth) & ~rr
+        if self.facets:
+            L = dr.select(facet, 0.02 + 0.3 * L, L)
+        return L, mi.Bool(True), []
+
     def to_string(self):
         return (f"DiscradIntegrator[solution={self.solution!r}, max_depth={self.max_depth}, "
-                f"glossy={self.glossy!r}, facets={self.facets}]")
+                f"glossy={self.glossy!r}, direct={self.direct!r}, facets={self.facets}]")
 
 
 mi.register_integrator("discrad", lambda props: DiscradIntegrator(props))

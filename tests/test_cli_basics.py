@@ -280,3 +280,28 @@ def test_console_script(tmp_path):
     info = one_json_object(ok.stdout)  # nothing but the JSON object on the real stdout
     assert [s["id"] for s in info["shapes"]] == ["emitter", "receiver"]
     assert [s["area"] for s in info["shapes"]] == pytest.approx([1.0, 1.0])
+
+
+def test_mitsuba_log_goes_to_stderr(tmp_path):
+    """Mitsuba's own warnings (here: an irradiance meter with a non-box filter) go to stderr,
+    so that ``--json`` keeps stdout to exactly one object."""
+    import subprocess
+    import sys
+
+    xml = tmp_path / "meter.xml"
+    xml.write_text("""<scene version="3.0.0">
+  <shape type="rectangle" id="floor"><bsdf type="diffuse"/></shape>
+  <shape type="sphere"><point name="center" x="0" y="0" z="2"/><float name="radius" value="0.2"/>
+    <emitter type="area"><rgb name="radiance" value="5"/></emitter></shape>
+  <sensor type="perspective"><film type="hdrfilm"><integer name="width" value="8"/>
+    <integer name="height" value="8"/></film></sensor>
+  <sensor type="irradiancemeter"><film type="hdrfilm"><integer name="width" value="1"/>
+    <integer name="height" value="1"/><rfilter type="gaussian"/></film></sensor>
+</scene>""")
+    code = ("import sys; from mitsuba_discrad.cli import main; "
+            "sys.argv = ['discrad'] + sys.argv[1:]; main()")
+    r = subprocess.run([sys.executable, "-c", code, "scene-info", str(xml), "--json"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    json.loads(r.stdout)  # one object, nothing else
+    assert "WARN" in r.stderr

@@ -73,6 +73,31 @@ def main():
     SCENE is a Mitsuba XML file or the name of a bundled scene (e.g. cornell-box).
     """
     warnings.filterwarnings("default")
+    log_to_stderr()
+
+
+_APPENDER = []  # keeps the appender alive while Mitsuba holds it
+
+
+def log_to_stderr() -> None:
+    """Send Mitsuba's log to stderr, so that ``--json`` keeps stdout to its one object."""
+    import sys
+
+    import mitsuba as mi
+
+    class StderrAppender(mi.Appender):
+        def append(self, level, text):
+            print(text, file=sys.stderr)
+
+        def log_progress(self, progress, name, formatted, eta, ptr=None):
+            pass
+
+    logger = mi.logger() if hasattr(mi, "logger") else mi.Thread.thread().logger()
+    if logger is None:
+        return
+    logger.clear_appenders()
+    _APPENDER[:] = [StderrAppender()]
+    logger.add_appender(_APPENDER[0])
 
 
 class Progress:

@@ -76,8 +76,11 @@ def solve_options(f):
                      show_default=True, help="One direction per outer surfel (centroid) or "
                      "per sphere voxel (the seed)."),
         click.option("--direct", type=click.Choice(DIRECT_MODES), default=Params.direct,
-                     show_default=True, help="Direct light shot by emitter sampling, or "
-                     "gathered along the discrete directions like everything else."),
+                     show_default=True, help="Direct light of every light (area, point, spot, "
+                     "projector, directional, constant, envmap, sunsky) shot by Mitsuba's "
+                     "emitter sampling, or gathered along the discrete directions like "
+                     "everything else (area lights and environments only: point, spot, "
+                     "projector, directional lights and a sky's sun need shoot)."),
         click.option("--direct-samples", type=int, default=Params.direct_samples,
                      show_default=True, help="Emitter samples per element (--direct shoot)."),
         click.option("--footprint", type=float, default=Params.footprint, show_default=True,

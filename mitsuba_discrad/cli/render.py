@@ -8,6 +8,7 @@ import click
 
 from ..render.export import FORMATS
 from ..render.flythrough import AXES
+from ..render.images import DIRECT_LIGHT
 from .app import Progress, UserError, emit
 from .options import SOLUTION_INTEGRATORS, json_option, parse_defines, scene_params
 
@@ -22,14 +23,19 @@ from .options import SOLUTION_INTEGRATORS, json_option, parse_defines, scene_par
 @click.option("--res", default=None, metavar="WxH", help="Image size (default: the scene's).")
 @click.option("--facets", is_flag=True, help="Draw the facet edges over the image.")
 @click.option("--max-depth", type=int, default=None, help="Hybrid: longest specular chain.")
+@click.option("--direct", type=click.Choice(DIRECT_LIGHT), default=DIRECT_LIGHT[0],
+              show_default=True, help="Hybrid: direct light from the radiosity, or rendered per "
+              "pixel (emitter sampling + MIS; the radiosity gives the indirect light).")
+@click.option("--denoise", is_flag=True, help="Denoise the still with Intel Open Image Denoise "
+              "(pyoidn), guided by albedo and normal AOVs of the rendered scene.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--bmp", is_flag=True, help="Also write OUT.bmp (the seed's format).")
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
               help="OUT.exr (linear); OUT.png (tone-mapped) is written beside it.")
 @scene_params
 @json_option
-def render(scene, sol_dir, integrator, spp, res, facets, max_depth, seed, bmp, out, defines,
-           as_json):
+def render(scene, sol_dir, integrator, spp, res, facets, max_depth, direct, denoise, seed, bmp,
+           out, defines, as_json):
     """Render SCENE with a solution: the hybrid (default) or the preview."""
     from ..render import images as R
     from ..scene.model import load_scene
@@ -40,15 +46,25 @@ def render(scene, sol_dir, integrator, spp, res, facets, max_depth, seed, bmp, o
     model = load_scene(scene, **parse_defines(defines))
     load = time.perf_counter() - t0
     r = R.render_solution(model, sol_dir, integrator, spp, R.parse_res(res), facets, seed,
-                          max_depth)
+                          max_depth, direct if integrator == "discrad" else None)
+    seconds = {"load": load + r["seconds"]["load"], "render": r["seconds"]["render"]}
+    if denoise:
+        from ..render.denoise import denoise_still
+
+        sensor = R.make_sensor(model.mi_scene, R.parse_res(res), spp, seed)
+        d = denoise_still(r["scene"], sensor, r["image"], spp, seed)
+        r["image"] = d["image"]
+        seconds.update(d["seconds"])
     files = R.write_images(r["image"], out, bmp)
     info = {"integrator": integrator, "spp": spp, "resolution": r["resolution"],
-            "seconds": {"load": load + r["seconds"]["load"], "render": r["seconds"]["render"]},
+            "denoised": denoise, "seconds": seconds,
             "mean": r["image"].reshape(-1, 3).mean(0).tolist(), "files": files}
 
     def human(o):
+        dn = (f" + AOVs {o['seconds']['aovs']:.2f}s + denoise {o['seconds']['denoise']:.2f}s"
+              if o["denoised"] else "")
         click.echo(f"{o['integrator']}: {o['resolution'][0]}x{o['resolution'][1]}, {o['spp']} spp, "
-                   f"render {o['seconds']['render']:.2f}s -> {o['files']['exr']}")
+                   f"render {o['seconds']['render']:.2f}s{dn} -> {o['files']['exr']}")
 
     emit(info, as_json, human)
 

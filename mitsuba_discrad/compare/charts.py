@@ -11,10 +11,11 @@ from pathlib import Path
 import numpy as np
 
 COLORS = {"discrad": "C0", "path": "C1", "bake": "C2", "ptracer": "C3",
-          "discrad (direct discrete)": "C4"}
+          "discrad (direct discrete)": "C4", "path-oidn": "C5"}
 NAMES = {"discrad": "discrad hybrid (solve + render)", "path": "Mitsuba path",
          "bake": "vertex bake (MC, same display)", "ptracer": "Mitsuba ptracer",
-         "discrad (direct discrete)": "discrad, direct discrete"}
+         "discrad (direct discrete)": "discrad, direct discrete",
+         "path-oidn": "Mitsuba path + OIDN (albedo, normal AOVs)"}
 METRIC_NAMES = {"relmse_vs_truth": "relMSE (reference noise removed)", "relmse": "relMSE",
                 "rmse": "RMSE", "ssim": "1 - SSIM", "flip": "FLIP (LDR, mean)"}
 

@@ -59,6 +59,7 @@ def scene_section(out: Path, d: Path) -> list[str]:
             ""]
         if h.get("extrapolated"):
             lines += ["(path's curve was extrapolated as a power law for these figures.)", ""]
+    lines += peer_headline(cmp.get("headline_path_oidn"))
     lines += ["| run | time (s) | relMSE | RMSE | SSIM | FLIP | mean / ref |",
               "|---|---|---|---|---|---|---|"]
     for r in sorted(cmp["runs"], key=lambda r: (r["spec"]["method"], r["time"])):
@@ -77,10 +78,36 @@ def scene_section(out: Path, d: Path) -> list[str]:
     return lines
 
 
+def peer_headline(p: dict | None) -> list[str]:
+    """The second headline: discrad versus path + OIDN at equal time and equal error
+    (:func:`~mitsuba_discrad.compare.report.summarize_peer`); nothing without it."""
+    if not p:
+        return []
+    lines = [
+        f"**discrad versus path + OIDN, from this run** (Mitsuba `path` at low spp denoised by "
+        f"Intel Open Image Denoise with albedo and normal AOVs, render + AOVs + denoise timed; "
+        f"best discrad run at equal time: `{p['discrad_run']}`, {p['discrad_time']:.2f} s):", "",
+        "| figure | value |", "|---|---|",
+        f"| discrad relMSE | {p['discrad_error']:.2e} |",
+        f"| path + OIDN relMSE at the same wall time (interpolated) | "
+        f"{p['baseline_error_at_equal_time']:.2e} |",
+        f"| **equal-time error ratio vs path + OIDN** (path + OIDN / discrad) | "
+        f"**{p['equal_time_error_ratio']:.2f}** |",
+        f"| path + OIDN time to reach discrad's relMSE | "
+        f"{p['baseline_time_at_equal_error']:.2f} s |",
+        f"| **equal-error time ratio vs path + OIDN** | **{p['equal_error_time_ratio']:.2f}** |",
+        ""]
+    if p.get("extrapolated"):
+        lines += ["(path + OIDN's curve was extrapolated as a power law for these figures.)", ""]
+    return lines
+
+
 def estimate_preset(cmp: dict, stability_seconds: float, preset: str = "full") -> dict:
     """Run time of ``preset`` estimated from a (quick) comparison's measured rates.
 
-    path/ptracer/reference: samples / the measured samples per second; bake: rays / the
+    path/ptracer/reference: samples / the measured samples per second; path + OIDN: path's
+    samples at path's rate, the AOV samples at their measured rate, and the denoiser's measured
+    time per pixel and image; bake: rays / the
     measured rays per second (vertices scaling with the mesh resolution squared); discrad: a
     power law ``time ~ (elements x directions)^k`` fitted to the measured runs (elements
     ~ resolution^2, directions counted exactly); the stability suite: 4-16x the measured one
@@ -108,6 +135,13 @@ def estimate_preset(cmp: dict, stability_seconds: float, preset: str = "full") -
     est = {"reference": cfg["ref_spp"] * fpx / path_rate,
            "path": sum(cfg["path"]) * fpx / path_rate,
            "ptracer": sum(cfg["ptracer"]) * fpx / pt_rate}
+    oidn = [r for r in runs if r["spec"]["method"] == "path-oidn"]
+    if oidn and cfg.get("path_oidn"):
+        aov_rate = (sum(r["spec"]["spp"] * px for r in oidn)
+                    / max(sum(r["seconds"]["aovs"] for r in oidn), 1e-9))
+        per_px = float(np.mean([r["seconds"]["denoise"] for r in oidn])) / px
+        est["path_oidn"] = (sum(cfg["path_oidn"]) * fpx * (1 / path_rate + 1 / aov_rate)
+                            + len(cfg["path_oidn"]) * per_px * fpx)
     if bakes:
         v = bakes[0]["stats"]["vertices"] * (cfg["bake_mesh_resolution"]
                                              / bakes[0]["spec"]["mesh_resolution"]) ** 2
@@ -275,5 +309,10 @@ METRIC_NOTES = [
     "- Vertex bake: the scene's diffuse shapes uniformly subdivided (edges <= bbox / mesh "
     "resolution), vertices split at creases, each vertex's incident radiance estimated by "
     "Mitsuba's `path` (next-event estimation + one cosine ray per sample), shown by the same "
-    "hybrid integrator as discrad.", "",
+    "hybrid integrator as discrad.",
+    "- path + OIDN: Mitsuba's `path` (the same images as the path runs of the same seed), "
+    "albedo and shading-normal AOVs from Mitsuba's `aov` integrator at the same spp, and Intel "
+    "Open Image Denoise's `RT` filter (`pyoidn`, CPU, HDR, high quality, the AOVs prefiltered); "
+    "its time is render + AOVs + denoise. The second headline is discrad's equal-time ratio "
+    "against its curve.", "",
 ]

@@ -27,7 +27,12 @@ Methods (``spec["method"]``):
   solution (Gouraud-interpolated ``Lin`` x the diffuse lobe), its meshes bound in memory as a
   solution's are (:func:`~mitsuba_discrad.solution.binding.scene_dict`, no file written);
   ``seconds``: ``bake``, ``build``, ``render``, ``total``;
-* ``ptracer``: Mitsuba's light tracer (``ptracer``, unbounded depth) at ``spp``.
+* ``ptracer``: Mitsuba's light tracer (``ptracer``, unbounded depth) at ``spp``;
+* ``path-oidn``: the peer a user would pick for a fast still: Mitsuba's ``path`` at ``spp`` (the
+  same image as ``path`` of that seed), albedo and normal AOVs rendered by Mitsuba's ``aov``
+  integrator at the same spp, and Intel Open Image Denoise (``pyoidn``, CPU) on the three
+  (:func:`~mitsuba_discrad.render.denoise.denoised_path`); ``seconds``: ``render``, ``aovs``,
+  ``denoise``, ``total``.
 
 Before the first timed run of a (method, scene, resolution) in a process, an untimed warm-up
 run compiles the kernels (Dr.Jit caches them), so that every method is timed warm.
@@ -49,7 +54,7 @@ from ..display.meshes import MeshParams
 from ..files import write_json
 from ..solve.pipeline import Params
 
-METHODS = ("discrad", "path", "bake", "ptracer")
+METHODS = ("discrad", "path", "bake", "ptracer", "path-oidn")
 #: the solve parameters a discrad spec may set (every field of Params; ``method`` is the
 #: comparison's method there, the transport is ``spec["transport"]``)
 SOLVE_KEYS = tuple(f.name for f in dataclasses.fields(Params))
@@ -131,6 +136,16 @@ def run_path(model, spec: dict, res, seed: int = 0, kind: str = "path") -> dict:
     sensor = R.make_sensor(model.mi_scene, tuple(res), spp, seed)
     img, secs = R.render_image(model.mi_scene, integ, sensor, spp, seed)
     return {"image": img, "seconds": {"render": secs, "total": secs},
+            "stats": {"samples": spp * int(res[0]) * int(res[1])}}
+
+
+def run_path_oidn(model, spec: dict, res, seed: int = 0) -> dict:
+    """Mitsuba's ``path`` at ``spec["spp"]``, denoised by OIDN with albedo and normal AOVs."""
+    from ..render.denoise import denoised_path
+
+    spp = int(spec.get("spp", 64))
+    r = denoised_path(model.mi_scene, tuple(res), spp, seed)
+    return {"image": r["image"], "seconds": r["seconds"],
             "stats": {"samples": spp * int(res[0]) * int(res[1])}}
 
 
@@ -217,42 +232,59 @@ def bake_meshes(model, samples: int, edge: float, seed: int = 0) -> tuple[dict, 
         if shape.material not in NEEDS_RADIANCE:
             continue
         Vw, Fw, _ = subdivide.weld_vertices(shape.V, shape.F)
-        V, F = subdivide.uniform_subdivide(Vw, Fw, edge)[:2]
-        parts.append((index, shape, *bake_vertices(V, F)))
+        V, F, stats = subdivide.uniform_subdivide(Vw, Fw, edge)
+        parts.append((index, shape, *bake_vertices(V, F), stats["origin"]))
     # one bake over every vertex (both sides of two-sided shapes)
     P = [p[2] for p in parts] + [p[2] for p in parts if p[1].two_sided]
     Nn = [p[4] for p in parts] + [-p[4] for p in parts if p[1].two_sided]
     Lin_all = bake_incident(model.mi_scene, np.concatenate(P), np.concatenate(Nn), samples,
                             seed)
     baked, offset = {}, 0
-    for index, shape, V2, F2, _ in parts:
+    for index, shape, V2, F2, _, _ in parts:
         Lin = Lin_all[offset:offset + len(V2)]
         offset += len(V2)
         L = shape.mean_Le()[None, :] + shape.mean_rho()[None, :] * Lin
         baked[index] = DisplayMesh(shape.id, V2, F2, L, Lin, {}, None)
-    for index, shape, V2, _, _ in parts:
+    for index, shape, V2, _, _, _ in parts:
         if shape.two_sided:
             baked[index].Lin_back = Lin_all[offset:offset + len(V2)]
             offset += len(V2)
+    for index, shape, _, _, _, origin in parts:
+        baked[index] = with_emitter_uv(shape, baked[index], origin)
     return baked, int(sum(len(p[2]) for p in parts))
+
+
+def with_emitter_uv(shape, mesh, origin):
+    """A baked mesh of a shape with a textured area emitter gets texture coordinates (the
+    shape's, interpolated at its corners, vertices split at seams), so that the baked scene's
+    emitter keeps its texture as a solution's does
+    (:func:`~mitsuba_discrad.solution.binding.substitute`); other meshes are returned as they
+    are.  ``origin``: the shape's face each baked face lies in."""
+    from ..display import attributes
+    from ..scene.materials import has_texture
+
+    sh = shape.mi_shape
+    if shape.uv is None or sh.emitter() is None or not has_texture(sh.emitter()):
+        return mesh
+    B = attributes.corner_barycentrics(shape.V, shape.F, mesh.V, mesh.F, origin)
+    corners = attributes.corner_values(shape.uv, shape.F, origin, B)
+    vid, F, uv = attributes.split_by_corner_values(mesh.F, corners)
+    back = mesh.Lin_back[vid] if mesh.Lin_back is not None else None
+    return dataclasses.replace(mesh, V=mesh.V[vid], F=F, L=mesh.L[vid], Lin=mesh.Lin[vid],
+                               Lin_back=back, uv=uv)
 
 
 def baked_scene(model, baked: dict):
     """The scene with each baked shape replaced by its baked mesh (BSDF and area emitter
-    kept), bound in memory as a solution's meshes are."""
-    import mitsuba as mi
-
-    from ..solution.binding import load_scene_dict, mesh_shape, scene_dict
+    kept, a textured emitter with its texture), bound in memory as a solution's meshes are."""
+    from ..solution.binding import area_emitter, load_scene_dict, mesh_shape, scene_dict
 
     replace = {}
     for index, mesh in baked.items():
         shape = model.shapes[index]
         sh = shape.mi_shape
-        emitter = None
-        if sh.emitter() is not None:
-            emitter = mi.load_dict({"type": "area", "radiance": {
-                "type": "rgb", "value": shape.mean_Le().tolist()}})
-        replace[shape.id] = mesh_shape(mesh, sh.bsdf(), emitter)
+        emitter = area_emitter(shape, mesh) if sh.emitter() is not None else None
+        replace[shape.id] = mesh_shape(mesh, shape.render_bsdf or sh.bsdf(), emitter)
     return load_scene_dict(scene_dict(model, replace))
 
 
@@ -285,6 +317,8 @@ def run_spec(model, spec: dict, res, seed: int = 0) -> dict:
         return run_path(model, spec, res, seed, kind=m)
     if m == "bake":
         return run_bake(model, spec, res, seed)
+    if m == "path-oidn":
+        return run_path_oidn(model, spec, res, seed)
     from ..errors import DiscradError
 
     raise DiscradError(f"unknown method {m!r}; known: {', '.join(METHODS)}")
@@ -298,6 +332,7 @@ def warm_up(model, method: str, res, key) -> None:
                         "mesh": "uniform", "max_edge": 4.0},
             "path": {"method": "path", "spp": 1},
             "ptracer": {"method": "ptracer", "spp": 1},
+            "path-oidn": {"method": "path-oidn", "spp": 1},
             "bake": {"method": "bake", "samples": 1, "mesh_resolution": 4, "spp": 1}}[method]
     run_spec(model, tiny, res, seed=987654)
     _WARM.add(key)

@@ -26,6 +26,7 @@ PRESETS = {
         "path": [4, 16, 64, 256],
         "bake": [4, 16, 64], "bake_mesh_resolution": 32,
         "ptracer": [16, 64],
+        "path_oidn": [4, 16, 64, 256],
         "repeats": 2,
     },
     "full": {
@@ -42,14 +43,16 @@ PRESETS = {
         "path": [4, 16, 64, 256, 1024, 4096],
         "bake": [4, 16, 64, 256, 1024], "bake_mesh_resolution": 64,
         "ptracer": [16, 64, 256, 1024],
+        "path_oidn": [4, 16, 64, 256, 1024],
         "repeats": 3,
     },
 }
-METHOD_CHOICES = ("discrad", "path", "bake", "ptracer")
+METHOD_CHOICES = ("discrad", "path", "bake", "ptracer", "path-oidn")
 
 
 def spec_name(spec: dict) -> str:
-    """The run name of a spec (``discrad-r48-R4-uniform``, ``path-00064``, ``bake-00016``)."""
+    """The run name of a spec (``discrad-r48-R4-uniform``, ``path-00064``, ``bake-00016``,
+    ``path-oidn-00016``)."""
     m = spec["method"]
     if m == "discrad":
         s = f"discrad-r{spec['resolution']}-R{spec['sphere_radius']:g}"
@@ -76,6 +79,8 @@ def build_specs(cfg: dict, methods=METHOD_CHOICES) -> list[dict]:
                    "spp": cfg["discrad_spp"]} for s in cfg["bake"]]
     if "ptracer" in methods:
         specs += [{"method": "ptracer", "spp": s} for s in cfg["ptracer"]]
+    if "path-oidn" in methods:
+        specs += [{"method": "path-oidn", "spp": s} for s in cfg.get("path_oidn", [])]
     return specs
 
 
@@ -83,10 +88,12 @@ PRESET_NOTES = [
     "Presets (`discrad report --preset quick|full`, `discrad compare --preset ...`):", "",
     "| preset | Cornell box | ladders | stability suite |", "|---|---|---|---|",
     "| quick | 256x256, reference 1024 spp | discrad 6 configurations (voxel resolution 24-64, "
-    "sphere radius 3-6), path 4-256 spp, vertex bake 4-64 samples, ptracer 16-64 spp | "
+    "sphere radius 3-6), path 4-256 spp, vertex bake 4-64 samples, ptracer 16-64 spp, "
+    "path + OIDN 4-256 spp | "
     "128x128, reference 1024 spp, small ladders |",
     "| full | 512x512, reference 8192 spp | discrad 10 configurations (24-128, R 3-8), path "
-    "4-4096 spp, bake 4-1024 samples (mesh 64), ptracer 16-1024 spp | 256x256, reference "
+    "4-4096 spp, bake 4-1024 samples (mesh 64), ptracer 16-1024 spp, path + OIDN 4-1024 spp | "
+    "256x256, reference "
     "4096 spp, longer ladders |", "",
     "Run the full preset with `discrad report --preset full -o reports-full/` (add `--scheduler "
     "tcp://HOST:8786` to spread the runs over a cluster: each run is one Dask task that writes "

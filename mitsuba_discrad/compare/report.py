@@ -47,7 +47,9 @@ def compute_compare(scene: str, out_dir, *, defines=None, preset: str = "quick",
                     scheduler=None, keep_exr: bool = False, equal_time_run: bool = True,
                     log=None, ref_progress=None) -> dict:
     """The compute step of one scene's comparison: reference, every run (as Dask tasks), an
-    extra path run at discrad's equal time, aggregation, error maps; writes ``compare.json``.
+    extra path run at discrad's equal time, aggregation, error maps; writes ``compare.json``
+    (``headline``: discrad versus path; ``headline_path_oidn``: versus path + OIDN,
+    :func:`summarize_peer`).
 
     Returns the ``compare.json`` dict.
     """
@@ -82,7 +84,8 @@ def compute_compare(scene: str, out_dir, *, defines=None, preset: str = "quick",
            "reference": {k: v for k, v in ref["meta"].items()},
            "reference_noise_relmse": M.reference_noise(ref["image"], ref["variance"]),
            "reference_cached": ref["cached"], "runs": records, "aggregate": agg,
-           "headline": summarize(agg, eq), "featured": maps,
+           "headline": summarize(agg, eq), "headline_path_oidn": summarize_peer(records),
+           "featured": maps,
            "workers": workers, "scheduler": scheduler, "repeats": repeats,
            "seconds": time.perf_counter() - t_start,
            "cpu_count": os.cpu_count(), "created": time.strftime("%Y-%m-%d %H:%M:%S")}
@@ -209,8 +212,8 @@ def best_of(records: list[dict], run_dir: Path) -> list[dict]:
 
 
 def feature_runs(records, agg, eq) -> dict:
-    """The runs shown as stills: best discrad (equal time), path at equal time, and the bake and
-    ptracer runs closest to discrad's time."""
+    """The runs shown as stills: best discrad (equal time), path at equal time, and the bake,
+    ptracer and path + OIDN runs closest to discrad's time."""
     out = {}
     h = agg.get("headline")
     by_name = {r["name"]: r for r in records}
@@ -224,14 +227,15 @@ def feature_runs(records, agg, eq) -> dict:
         t = None
     if eq is not None:
         out["path (equal time)"] = eq
-    for m in ("path", "bake", "ptracer"):
+    for m in ("path", "bake", "ptracer", "path-oidn"):
         rs = [r for r in records if r["spec"]["method"] == m and r["name"] != "path-equal-time"]
         if not rs:
             continue
+        label = "path + OIDN" if m == "path-oidn" else m
         if t is None:
-            out[m] = rs[-1]
+            out[label] = rs[-1]
         elif m != "path" or eq is None:
-            out[m] = min(rs, key=lambda r: abs(np.log(r["time"] / t)))
+            out[label] = min(rs, key=lambda r: abs(np.log(r["time"] / t)))
     return out
 
 
@@ -256,6 +260,27 @@ def summarize(agg: dict, eq: dict | None) -> dict | None:
         out["path_equal_time_run"] = {"spp": eq["spec"]["spp"], "time": eq["time"],
                                       "error": e, "error_ratio": e / max(b["error"], 1e-12)}
     return out
+
+
+def summarize_peer(records: list[dict], baseline: str = "path-oidn") -> dict | None:
+    """discrad against another baseline than path (default: path + OIDN): the discrad run with
+    the best equal-time error ratio against ``baseline``'s curve (interpolated in log-log as
+    for path, power-law extrapolation flagged), that ratio, and the equal-error time ratio
+    (None without two ``baseline`` runs or a discrad run)."""
+    from .sweep import aggregate
+
+    agg = aggregate(records, baseline=baseline)
+    h = agg.get("headline")
+    if not h:
+        return None
+    b = h["best_equal_time"]
+    return {"baseline": baseline, "discrad_run": b["name"], "discrad_time": b["time"],
+            "discrad_error": b["error"],
+            "baseline_error_at_equal_time": b["baseline_error_at_equal_time"],
+            "equal_time_error_ratio": b["equal_time_error_ratio"],
+            "baseline_time_at_equal_error": b["baseline_time_at_equal_error"],
+            "equal_error_time_ratio": b["equal_error_time_ratio"],
+            "extrapolated": b["extrapolated"], "metric": agg["metric"]}
 
 
 def plot_compare(out_dir) -> list[str]:

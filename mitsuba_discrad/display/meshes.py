@@ -15,9 +15,11 @@ Texture coordinates and shading normals (where the shape has them) are interpola
 display mesh's corners from the scene's faces, vertices split at texture seams
 (:func:`with_vertex_attributes`), so that the hybrid evaluates textures at the true ``uv``.
 
-Two per-vertex quantities are transferred: the outgoing radiance ``L`` (emission included) and
+Three per-vertex quantities are transferred: the outgoing radiance ``L`` (emission included),
 the cosine-weighted mean incident radiance ``Lin`` (irradiance / pi), which the integrators
-multiply by the BSDF's diffuse weight at the hit point.
+multiply by the BSDF's diffuse weight at the hit point, and its indirect part ``Lin_ind``
+(:attr:`~mitsuba_discrad.solve.pipeline.Result.Lin_ind`), which the hybrid's ``direct=render``
+uses instead, adding the direct light by emitter sampling.
 """
 
 from __future__ import annotations
@@ -64,6 +66,8 @@ class DisplayMesh:
     Lin_back: np.ndarray | None = None  # (n, 3) same, on the back side (two-sided shapes)
     uv: np.ndarray | None = None  # (n, 2) texture coordinates (when the shape has them)
     normals: np.ndarray | None = None  # (n, 3) unit shading normals (when the shape has them)
+    Lin_ind: np.ndarray | None = None  # (n, 3) indirect part of Lin (None: not computed)
+    Lin_ind_back: np.ndarray | None = None  # (n, 3) same, on the back side (two-sided shapes)
 
 
 def display_meshes(result, params: MeshParams | None = None, progress=None) -> list[DisplayMesh]:
@@ -86,7 +90,7 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
                          els.side[keep], h)
     L = result.L[keep]
     Lin = result.Lin[keep]
-    both = np.concatenate([L, Lin], axis=1)
+    both = np.concatenate([L, Lin, result.Lin_ind[keep]], axis=1)
     # sensitivity is relative to the scene's typical radiance (so that the same s works for
     # scenes lit at any scale): s_abs = s / (mean reflected radiance * voxel size)
     refl = result.L - els.E
@@ -134,8 +138,9 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
         stats["faces"] = int(len(F))
         stats["seconds"] = time.perf_counter() - t0
         out.append(DisplayMesh(shape.id, np.asarray(V, np.float64), np.asarray(F, np.int64),
-                               vals[:, :3], vals[:, 3:], stats,
-                               back[:, 3:] if back is not None else None, uv, normals))
+                               vals[:, :3], vals[:, 3:6], stats,
+                               back[:, 3:6] if back is not None else None, uv, normals,
+                               vals[:, 6:9], back[:, 6:9] if back is not None else None))
         if progress:
             progress(shape.id)
     return out

@@ -15,6 +15,9 @@ from ..errors import DiscradError, ParameterError
 from ..files import read_exr, write_exr  # noqa: F401  (read_exr: part of this module's API)
 
 INTEGRATORS = {"discrad": "discrad", "preview": "discrad_preview", "path": "path"}
+#: The hybrid's ``direct`` parameter: the direct light from the radiosity (``vertex_Lin``), or
+#: rendered per pixel by emitter sampling + MIS, the radiosity giving the indirect light only.
+DIRECT_LIGHT = ("radiosity", "render")
 
 
 def parse_res(res: str | None):
@@ -105,7 +108,10 @@ def _sensor_values(params) -> dict:
         if key.startswith("film.") or key == "to_world":
             continue
         v = params[key]
-        v = float(v[0]) if hasattr(v, "__len__") else float(v)
+        try:
+            v = float(v[0]) if hasattr(v, "__len__") else float(v)
+        except (TypeError, ValueError, IndexError):
+            continue  # not a scalar (a medium, a texture...): the rebuilt sensor leaves it out
         if key == "x_fov":
             d.update(fov=v, fov_axis="x")
         elif key == "shutter_open_time":
@@ -135,7 +141,10 @@ def _film_dict(film, res) -> dict:
     return d
 
 
-def integrator_dict(kind: str, facets: bool = False, max_depth: int | None = None) -> dict:
+def integrator_dict(kind: str, facets: bool = False, max_depth: int | None = None,
+                    direct: str | None = None) -> dict:
+    """The ``load_dict`` dictionary of integrator ``kind``; ``direct`` (one of
+    :data:`DIRECT_LIGHT`, None: the plugin's default) is the hybrid's and ignored otherwise."""
     if kind not in INTEGRATORS:
         raise ParameterError("kind", kind, f"{kind!r} is not allowed; allowed: "
                              f"{', '.join(INTEGRATORS)}")
@@ -146,6 +155,11 @@ def integrator_dict(kind: str, facets: bool = False, max_depth: int | None = Non
         d["facets"] = True
     if kind == "discrad" and max_depth is not None:
         d["max_depth"] = max_depth
+    if kind == "discrad" and direct is not None:
+        if direct not in DIRECT_LIGHT:
+            raise ParameterError("direct", direct, f"{direct!r} is not allowed; allowed: "
+                                 f"{', '.join(DIRECT_LIGHT)}")
+        d["direct"] = direct
     return d
 
 
@@ -174,23 +188,46 @@ def as_rgb(img: np.ndarray) -> np.ndarray:
 
 
 def render_solution(scene_model, solution, kind: str = "discrad", spp: int = 16, res=None,
-                    facets: bool = False, seed: int = 0, max_depth: int | None = None) -> dict:
+                    facets: bool = False, seed: int = 0, max_depth: int | None = None,
+                    direct: str | None = None) -> dict:
     """Render a solved scene: substitute the solution's meshes, then render.
 
     ``solution`` is a :class:`~mitsuba_discrad.solution.format.Solution` (in memory: nothing is
-    read or written) or a solution directory.
+    read or written) or a solution directory.  ``direct``: the hybrid's (:data:`DIRECT_LIGHT`);
+    ``render`` needs a solution with the indirect incident radiance (written since it exists).
 
-    Returns ``{"image", "seconds": {"load", "render"}, "spp", "resolution"}``.
+    Raises
+    ------
+    ParameterError
+        ``direct="render"`` with a solution written before it (no ``Lin_ind``).
+
+    Returns ``{"image", "seconds": {"load", "render"}, "spp", "resolution", "scene"}``
+    (``scene``: the substituted Mitsuba scene that was rendered).
     """
     from ..solution.binding import substitute
+    from ..solution.format import as_solution
 
     t0 = time.perf_counter()
+    if kind == "discrad" and direct == "render":
+        solution = as_solution(solution, scene=scene_model)
+        check_indirect(solution)
     scene = substitute(scene_model, solution)
     sensor = make_sensor(scene_model.mi_scene, res, spp, seed)
     load = time.perf_counter() - t0
-    img, secs = render_image(scene, integrator_dict(kind, facets, max_depth), sensor, spp, seed)
+    img, secs = render_image(scene, integrator_dict(kind, facets, max_depth, direct), sensor,
+                             spp, seed)
     return {"image": img, "seconds": {"load": load, "render": secs}, "spp": spp,
-            "resolution": [img.shape[1], img.shape[0]]}
+            "resolution": [img.shape[1], img.shape[0]], "scene": scene}
+
+
+def check_indirect(solution) -> None:
+    """Refuse ``direct="render"`` for a solution whose meshes lack the indirect incident
+    radiance (written before it existed)."""
+    if any(m.Lin_ind is None for m in solution.meshes):
+        where = f" in {solution.path}" if solution.path is not None else ""
+        raise ParameterError("direct", "render", template=(
+            f"{{direct}} render needs the indirect incident radiance per vertex, which the "
+            f"solution{where} has not (written by an older mitsuba-discrad): solve again"))
 
 
 def tonemap(img: np.ndarray, exposure: float = 1.0) -> np.ndarray:

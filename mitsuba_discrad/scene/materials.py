@@ -24,27 +24,40 @@ true ``uv`` of each hit.  A bump texture Mitsuba cannot differentiate (anything 
 ``Texture::eval_1_grad`` not implemented) is refused at import (:func:`check_bsdf`).
 
 Per Mitsuba BSDF, what the radiosity takes (``rho`` of its elements) and what the hybrid
-integrator traces (the rest of the BSDF is Mitsuba's own, sampled at the hit):
+integrator traces (the rest of the BSDF is Mitsuba's own, sampled at the hit).  *Opaque*: light
+through the surface is lost to the radiosity (a dark shadow, no caustics), warned at import
+(:func:`see_through`); *stand-in*: Mitsuba cannot sample the BSDF's lobes apart
+(:func:`splits_lobes`), so the hybrid renders the shape with :func:`render_bsdf`, warned:
 
-===================  =========  ==========================================  ======================
-BSDF                 class      radiosity (``rho``)                         traced by the hybrid
-===================  =========  ==========================================  ======================
-``diffuse``          diffuse    the reflectance (textured: at each sample)  nothing
-``twosided``         nested's   the nested BSDF's rule, on both sides       the nested's
-``plastic``          plastic    base scaled to the whole albedo             the specular coat
-``roughplastic``     glossy     base scaled to the whole albedo             the glossy coat
-``conductor``        delta      nothing (black)                             the mirror reflection
-``roughconductor``   glossy     the whole albedo                            the glossy lobe
-``dielectric``       delta      nothing (black)                             reflection/refraction
-``roughdielectric``  glossy     the whole albedo (transmission included)    both glossy lobes
-``thindielectric``   delta      nothing (black)                             reflection/transmission
-``blendbsdf``        by flags   its diffuse part, scaled to whole albedo    its delta/glossy parts
-``mask``             by flags   the nested's (opaque: opacity ignored)      the see-through part
-``bumpmap``          nested's   the nested BSDF (no bump)                   nested, bump at true uv
-``normalmap``        nested's   the nested BSDF (no normal map)             nested, map at true uv
-``principled``       glossy     the whole albedo                            its glossy lobes
-``measured``         glossy     the whole albedo                            the measured lobe
-===================  =========  ==========================================  ======================
+===================  ========  =======================================  ============================
+BSDF                 class     radiosity (``rho``)                      traced by the hybrid
+===================  ========  =======================================  ============================
+``diffuse``          diffuse   the reflectance (textured: per sample)   nothing
+``twosided``         nested's  the nested BSDF's rule, on both sides    the nested's
+``plastic``          plastic   base scaled to the whole albedo          the specular coat
+``roughplastic``     glossy    base scaled to the whole albedo          the glossy coat
+``conductor``        delta     nothing (black)                          the mirror reflection
+``roughconductor``   glossy    the whole albedo                         the glossy lobe
+``dielectric``       delta     nothing (black), opaque                  reflection/refraction
+``roughdielectric``  glossy    the whole albedo, opaque                 both glossy lobes
+``thindielectric``   delta     nothing (black), opaque                  reflection/transmission
+``blendbsdf``        by flags  diffuse part scaled to whole albedo      its delta/glossy parts
+``mask``             by flags  the nested's, opaque (opacity ignored)   stand-in: blend of null and
+                                                                        nested by the opacity
+``bumpmap``          nested's  the nested BSDF (no bump)                nested, bump at true uv
+``normalmap``        nested's  the nested BSDF (no normal map)          nested, map at true uv
+``principled``       glossy    the whole albedo                         stand-in: diffuse of the
+                                                                        whole albedo (no highlight)
+``principledthin``   glossy    the whole albedo, opaque                 stand-in, as ``principled``
+``pplastic``         glossy    the whole albedo                         stand-in, as ``principled``
+``hair``             glossy    the whole albedo, opaque                 its glossy lobes
+``measured``         glossy    the whole albedo                         the measured lobe
+``null``             none      nothing (not voxelised; still shadows    nothing (seen through)
+                               the direct light: warned)
+===================  ========  =======================================  ============================
+
+(``measured`` needs its data file, which Mitsuba loads; its rule is read from its flags like
+any other, untested here for want of a file.)
 
 With ``glossy=radiosity`` the hybrid treats glossy lobes as diffuse too (the radiosity's incident
 radiance weighted by them).  A surface is *textured* (reflectance evaluated at every sample of
@@ -54,7 +67,14 @@ the voxelisation instead of once per face) when its BSDF has a spatially varying
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+
+#: BSDF classes whose lobes Mitsuba samples apart correctly (not probed, see
+#: :func:`splits_lobes`)
+PLAIN_BSDFS = ("SmoothDiffuse", "SmoothPlastic", "RoughPlastic", "SmoothConductor",
+               "RoughConductor", "SmoothDielectric", "RoughDielectric", "ThinDielectric")
 
 #: BSDFs that only perturb the shading frame of a nested BSDF (Mitsuba class names)
 FRAME_WRAPPERS = ("BumpMap", "NormalMap")
@@ -250,6 +270,127 @@ def albedo(bsdf, lobes: str = "all", samples: int = 1 << 16, seed: int = 0,
     return np.array([float(np.mean(np.array(w[c]))) for c in range(3)])
 
 
+#: relative mismatch between the BSDF sampled whole and sampled lobe by lobe above which its
+#: lobes are taken not to be separable (:func:`splits_lobes`; Monte Carlo noise is < 1%, and
+#: Mitsuba's ``blendbsdf`` sampled whole is 7% off the sum of its correct lobes)
+SPLIT_TOLERANCE = 0.2
+
+
+def splits_lobes(bsdf, samples: int = 1 << 14) -> bool:
+    """Whether Mitsuba samples the lobes of ``bsdf`` apart correctly, as the hybrid integrator
+    does (a ``BSDFContext`` type mask of diffuse, glossy, or delta + null lobes): the three
+    albedos must add up to the albedo of the BSDF sampled whole.
+
+    Mitsuba's ``principled`` and ``principledthin`` ignore the type mask (each part is the
+    whole BSDF), ``pplastic`` samples its diffuse lobe alone with the wrong weight and
+    ``mask`` divides a lobe sampled alone by the opacity; with them the hybrid would count
+    light twice.
+    """
+    import drjit as dr
+    import mitsuba as mi
+
+    F = mi.BSDFFlags
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(0, samples)
+    si = dr.zeros(mi.SurfaceInteraction3f, samples)
+    si.n = mi.Normal3f(0, 0, 1)
+    si.sh_frame = mi.Frame3f(si.n)
+    si.dp_du, si.dp_dv = mi.Vector3f(1, 0, 0), mi.Vector3f(0, 1, 0)
+    si.wi = mi.warp.square_to_cosine_hemisphere(sampler.next_2d())
+    u1, u2 = sampler.next_1d(), sampler.next_2d()
+    out = []
+    for mask in (F.All, F.Diffuse, F.Glossy, F.Delta | F.Null):
+        ctx = mi.BSDFContext()
+        ctx.type_mask = int(mask)
+        _, w = bsdf.sample(ctx, si, u1, u2)
+        out.append(float(np.mean(np.array(w))))
+    whole, parts = out[0], sum(out[1:])
+    return abs(parts - whole) <= SPLIT_TOLERANCE * max(whole, 1e-3)
+
+
+def render_bsdf(bsdf, two_sided: bool, rho: np.ndarray):
+    """The BSDF the hybrid renders a shape with, when Mitsuba cannot sample its lobes apart
+    (:func:`splits_lobes`), else None (the shape's own BSDF):
+
+    * ``mask``: a ``blendbsdf`` of ``null`` and the nested BSDF weighted by the opacity (the
+      same BSDF, whose lobes Mitsuba samples apart);
+    * anything else (``principled``, ``principledthin``, ``pplastic``): a ``diffuse`` BSDF of
+      the whole albedo ``rho`` (the base colour texture, if it has one), two-sided as the shape:
+      shaded from the radiosity like a diffuse surface, its highlights lost.
+    """
+    import mitsuba as mi
+
+    kids = children(bsdf)
+    if bsdf.class_name() == "MaskBSDF" or ("opacity" in kids and "nested_bsdf" in kids):
+        return mi.load_dict({"type": "blendbsdf", "weight": kids["opacity"],
+                             "see-through": {"type": "null"}, "nested": kids["nested_bsdf"]})
+    inner = bsdf
+    while inner.class_name() == "TwoSidedBRDF" and "brdf_0" in children(inner):
+        inner = children(inner)["brdf_0"]
+    base = next((t for k, t in children(inner).items()
+                 if k in ("base_color", "diffuse_reflectance", "reflectance")
+                 and isinstance(t, mi.Texture) and t.is_spatially_varying()), None)
+    d = {"type": "diffuse", "reflectance": base if base is not None else
+         {"type": "rgb", "value": np.clip(np.asarray(rho, float), 0, 1).tolist()}}
+    return mi.load_dict({"type": "twosided", "bsdf": d} if two_sided else d)
+
+
+def see_through(bsdf) -> bool:
+    """Whether light passes through a BSDF (a transmission or null lobe beside others): the
+    radiosity treats such a surface as opaque."""
+    import mitsuba as mi
+
+    F = mi.BSDFFlags
+    flags = bsdf.flags()
+    return any(mi.has_flag(flags, f) for f in (F.DiffuseTransmission, F.GlossyTransmission,
+                                               F.DeltaTransmission, F.Null))
+
+
+def approximations(sid: str, bsdf, material: str, two_sided: bool, rho: np.ndarray,
+                    emitting: bool = False):
+    """Warn (once per shape) where the model approximates the BSDF, and return the BSDF the
+    hybrid renders it with (:func:`render_bsdf`, None for its own).
+
+    Approximated: a see-through BSDF (glass, a mask's transparent part; :func:`see_through`) is
+    opaque to the radiosity; a BSDF whose lobes Mitsuba cannot sample apart
+    (:func:`splits_lobes`) is rendered through a stand-in; a ``null`` surface
+    that emits nothing is left out of the radiosity but still shadows the direct light.
+    """
+    if bsdf is None:
+        return None
+    if material == "none" and not emitting:
+        # the solve's shadow rays (solve/direct.py) stop at any surface, as Mitsuba's do
+        warnings.warn(f"shape {sid!r} ({bsdf.class_name()} BSDF): invisible to the radiosity, "
+                      f"but it still casts a shadow in the direct light (the shadow rays stop "
+                      f"at it)", stacklevel=4)
+        return None
+    if material == "none":
+        return None
+    notes, proxy = [], None
+    if see_through(bsdf):
+        notes.append("the radiosity treats it as opaque (the light through it is lost: its "
+                     "shadow is dark, no caustics); the hybrid traces what the camera sees "
+                     "through it")
+    if _leaf_class(bsdf) not in PLAIN_BSDFS and not splits_lobes(bsdf):
+        proxy = render_bsdf(bsdf, two_sided, rho.mean(0) if len(rho) else rho)
+        notes.append("Mitsuba cannot sample its lobes apart: the hybrid renders it as "
+                     + ("a blend of its nested BSDF and a null one, by the opacity"
+                        if proxy.class_name() == "BlendBSDF" else
+                        "diffuse with its whole albedo (highlights lost)"))
+    if notes:
+        # stacklevel: this, model._shape_model, load_scene, load_scene's caller
+        warnings.warn(f"shape {sid!r} ({bsdf.class_name()} BSDF): " + "; ".join(notes),
+                      stacklevel=4)
+    return proxy
+
+
+def _leaf_class(bsdf) -> str:
+    """The class of a BSDF, seen through ``twosided`` (whose sides share one rule)."""
+    while bsdf.class_name() == "TwoSidedBRDF" and "brdf_0" in children(bsdf):
+        bsdf = children(bsdf)["brdf_0"]
+    return bsdf.class_name()
+
+
 def eval_reflectance(shape, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
     """Diffuse reflectance at points given by face index and barycentric coordinates.
 
@@ -279,6 +420,32 @@ def eval_reflectance(shape, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
                           shape.N[face[:1]], uv[:1])[0]
         rho = rho * np.where(base > 0, albedo(bsdf, uv=uv[0]) / np.maximum(base, 1e-12), 0.0)
     return rho
+
+
+def subtriangle_centroids(n: int) -> np.ndarray:
+    """Barycentric coordinates (n*n, 3) of the centroids of the ``n*n`` equal sub-triangles of
+    a triangle split ``n`` times along each edge (an area-uniform set of points)."""
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    up = (i + j) < n
+    down = (i + j) < n - 1
+    b1 = np.concatenate([(i[up] + 1 / 3) / n, (i[down] + 2 / 3) / n])
+    b2 = np.concatenate([(j[up] + 1 / 3) / n, (j[down] + 2 / 3) / n])
+    return np.stack([1 - b1 - b2, b1, b2], 1)
+
+
+def mean_reflectance(shape, budget: int = 1 << 16) -> np.ndarray:
+    """Area mean of a shape's reflectance, (3,): the face values' mean for an untextured shape;
+    for a textured one, the texture's mean over the surface, from about ``budget`` points
+    (:func:`subtriangle_centroids` in every face, at least the centroid)."""
+    area = shape.face_area
+    if not shape.textured or shape.mi_shape is None:
+        return (shape.rho * area[:, None]).sum(0) / max(float(area.sum()), 1e-300)
+    n = max(1, int(np.sqrt(budget / max(len(shape.F), 1))))
+    bary = subtriangle_centroids(n)
+    face = np.repeat(np.arange(len(shape.F)), len(bary))
+    rho = eval_reflectance(shape, face, np.tile(bary, (len(shape.F), 1)))
+    w = area[face]
+    return (rho * w[:, None]).sum(0) / max(float(w.sum()), 1e-300)
 
 
 def eval_emission(shape, face: np.ndarray, bary: np.ndarray) -> np.ndarray:

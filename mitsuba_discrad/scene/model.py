@@ -9,6 +9,8 @@ Triangles come from :mod:`.tessellate` (meshes, OBJ polygons, analytic shapes), 
 and reflectance from :mod:`.materials` (one rule per Mitsuba BSDF); non-area emitters (point,
 spot, directional, projector, constant, envmap, sunsky) are kept as plain parameter dicts
 (:class:`EmitterModel`): small values as they are, large arrays (an envmap's texture) by digest.
+Participating media and ``sdfgrid`` shapes are refused (:class:`~..errors.SceneError`); where a
+BSDF is approximated, one warning per shape (:func:`.materials.approximations`).
 """
 
 from __future__ import annotations
@@ -23,7 +25,14 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from .materials import check_bsdf, classify_bsdf, eval_field, face_reflectance
+from .materials import (
+    approximations,
+    check_bsdf,
+    classify_bsdf,
+    eval_field,
+    face_reflectance,
+    mean_reflectance,
+)
 from .tessellate import (
     DEFAULT_TESSELLATION,
     can_tessellate,
@@ -65,7 +74,7 @@ class ShapeModel:
         Mitsuba BSDF class name (``SmoothDiffuse``, ``TwoSidedBRDF``, ...).
     rho : (m, 3) float64
         Diffuse reflectance evaluated at each face's centroid (per-element values come from
-        :func:`.materials.eval_reflectance`).
+        :func:`.materials.eval_reflectance`, the area mean from :meth:`mean_rho`).
     Le : (m, 3) float64
         Emitted radiance of each face's front side (zero when the shape emits nothing).
     two_sided : bool
@@ -80,6 +89,9 @@ class ShapeModel:
     vertex_normals : (n, 3) float64 or None
         Unit shading normals at the vertices, front side (a mesh's own, an analytic shape's
         exact ones), carried to the display meshes so that the hybrid shades as Mitsuba does.
+    render_bsdf : mitsuba.BSDF or None
+        The BSDF the hybrid renders the shape with instead of its own, where Mitsuba cannot
+        sample the own one's lobes apart (:func:`.materials.render_bsdf`); None: its own.
     """
 
     id: str
@@ -98,6 +110,7 @@ class ShapeModel:
     mi_shape: object = field(default=None, repr=False, compare=False)
     instance: object = field(default=None, repr=False, compare=False)
     vertex_normals: np.ndarray | None = None
+    render_bsdf: object = field(default=None, repr=False, compare=False)
 
     @property
     def area(self) -> float:
@@ -108,14 +121,17 @@ class ShapeModel:
         return bool(np.any(self.Le > 0))
 
     def mean_rho(self) -> np.ndarray:
-        """Area-weighted mean reflectance, (3,) float."""
-        return (self.rho * self.face_area[:, None]).sum(0) / max(self.area, 1e-300)
+        """Area-weighted mean reflectance, (3,) float (a textured shape's: the texture's mean
+        over the surface, :func:`.materials.mean_reflectance`)."""
+        return mean_reflectance(self)
 
     def mean_Le(self) -> np.ndarray:
         """Area-weighted mean emitted radiance, (3,) float."""
         return (self.Le * self.face_area[:, None]).sum(0) / max(self.area, 1e-300)
 
 
+#: Mitsuba shapes refused (no surface the radiosity can carry), with what to do instead
+UNSUPPORTED_SHAPES = {"SDFGrid": "convert the signed distance field to a mesh (marching cubes)"}
 #: Parameters with more values than this are kept by digest, not by value (an envmap's texture).
 MAX_PARAM_VALUES = 64
 
@@ -269,6 +285,7 @@ def load_scene(scene, *, tessellation: int = DEFAULT_TESSELLATION, **params) -> 
         Missing/malformed file, Mitsuba load error, NaN/inf vertices, empty scene, no emitter.
     """
     mi_scene, source = load_mitsuba_scene(scene, **params)
+    _check_media(mi_scene)
     obj_files = obj_filenames(source) if source.endswith(".xml") else {}
     shapes = []
     used: set[str] = set()
@@ -291,11 +308,30 @@ def load_scene(scene, *, tessellation: int = DEFAULT_TESSELLATION, **params) -> 
         raise SceneError(f"the scene has no shapes: {source}")
     emitters = [_emitter_model(e) for e in mi_scene.emitters() if not _is_area(e)]
     if not any(s.emitting for s in shapes) and not emitters:
-        raise SceneError(f"the scene has no emitter (no area light, point/spot light or "
-                         f"environment): nothing would be lit: {source}")
+        raise SceneError(f"the scene has no emitter (no area, point, spot, directional or "
+                         f"projector light, no environment): nothing would be lit: {source}")
     V = np.concatenate([s.V for s in shapes])
     bbox = np.stack([V.min(0), V.max(0)])
     return SceneModel(shapes, emitters, bbox, source, mi_scene)
+
+
+def _check_media(mi_scene) -> None:
+    """Refuse participating media (a shape's interior/exterior medium, a sensor's medium).
+
+    Raises
+    ------
+    SceneError
+        One line naming the medium and where it is: the radiosity moves light between surfaces
+        only.
+    """
+    found = [(sh.interior_medium(), f"inside shape {sh.id()!r}") for sh in mi_scene.shapes()]
+    found += [(sh.exterior_medium(), f"outside shape {sh.id()!r}") for sh in mi_scene.shapes()]
+    found += [(s.get_medium(), "around the sensor") for s in mi_scene.sensors()]
+    found = [(m, where) for m, where in found if m is not None]
+    if found:
+        m, where = found[0]
+        raise SceneError(f"participating media are not supported (surfaces only): "
+                         f"{m.class_name()} {where}")
 
 
 def _is_area(emitter) -> bool:
@@ -327,6 +363,9 @@ def _shape_model(sh, index: int, tessellation: int, obj_path: Path | None = None
     id)`` for a shapegroup's shape placed by an instance's 4x4 ``T``."""
     kind = sh.class_name()
     sid = _shape_id(sh, index) if instance is None else instance[2]
+    if kind in UNSUPPORTED_SHAPES:
+        raise SceneError(f"shape {sid!r}: {kind} shapes are not supported (no surface to "
+                         f"tessellate); {UNSUPPORTED_SHAPES[kind]}")
     if not can_tessellate(sh):
         warnings.warn(f"shape {sid!r} of type {kind} is not a mesh and cannot be tessellated: "
                       f"it is left out of the radiosity solution", stacklevel=3)
@@ -345,13 +384,14 @@ def _shape_model(sh, index: int, tessellation: int, obj_path: Path | None = None
     Le = np.zeros((len(F), 3))
     if sh.emitter() is not None:
         Le = eval_field(lambda si: sh.emitter().eval(si), centroid, N, cuv)
+    proxy = approximations(sid, bsdf, material, two_sided, rho, bool(np.any(Le > 0)))
     normals = shape_vertex_normals(sh, tessellation)
     if instance is not None and normals is not None:  # normals move by the inverse transpose
         normals = normals @ np.linalg.inv(np.asarray(instance[0], np.float64)[:3, :3])
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     return ShapeModel(sid, kind, V, F, N, face_area, uv, material, bsdf_name, rho, Le,
                       two_sided, textured, sh, None if instance is None else instance[1],
-                      vertex_normals=normals)
+                      vertex_normals=normals, render_bsdf=proxy)
 
 
 def _checked_faces(sid: str, V: np.ndarray, F: np.ndarray):

@@ -7,7 +7,9 @@ Each display mesh becomes a Mitsuba mesh with three float vertex attributes (nam
   lobe of albedo ``rho`` turns into reflected radiance ``rho * Lin``; the integrators use it, so
   that textured reflectance keeps its detail and plastic's diffuse base gets Mitsuba's own weight;
 * ``vertex_LinBack``: the same on the back side (two-sided shapes; zero for one-sided ones);
-* ``vertex_color``: the outgoing radiance ``L`` (emission included), for viewers and exports.
+* ``vertex_color``: the outgoing radiance ``L`` (emission included), for viewers and exports;
+* ``vertex_LinInd``, ``vertex_LinIndBack``: the indirect part of ``vertex_Lin`` (and of its back),
+  which the hybrid's ``direct=render`` uses (absent from solutions written before it).
 
 Two ways to bind, both in memory (a :class:`~.format.Solution`, or a solution directory, which is
 read and checked first): :func:`substitute` builds a new scene where every solved shape is
@@ -23,7 +25,7 @@ import numpy as np
 
 from ..errors import SceneError, SolutionError
 from ..scene.materials import children, classify_bsdf, has_texture
-from .format import ATTR_L, ATTR_LIN, ATTR_LIN_BACK, as_solution, mesh_shape
+from .format import ATTR_LIN, as_solution, mesh_shape, radiance_attributes
 
 NEEDS_RADIANCE = ("diffuse", "plastic", "glossy", "other")
 
@@ -79,8 +81,7 @@ def attach(mi_scene, solution) -> list[str]:
     if todo:
         _check_hash(mi_scene, sol)
     for sh, m in todo:
-        back = m.Lin_back if m.Lin_back is not None else np.zeros_like(m.Lin)
-        for name, values in ((ATTR_LIN, m.Lin), (ATTR_LIN_BACK, back), (ATTR_L, m.L)):
+        for name, values in radiance_attributes(m):
             sh.add_attribute(name, 3, mi.Float(np.asarray(values, np.float32).ravel()))
     return bound
 
@@ -176,7 +177,7 @@ def load_scene_dict(d: dict):
             from None
 
 
-def _area_emitter(model, mesh):
+def area_emitter(model, mesh):
     """The area emitter of a display mesh: the shape's own ``radiance`` texture when it is
     textured and the mesh has texture coordinates (the texture is then reproduced exactly), else
     its mean radiance."""
@@ -209,6 +210,6 @@ def substitute(scene_model, solution) -> object:
         if model.id not in meshes or not (model.material in NEEDS_RADIANCE
                                           or sh.emitter() is not None):
             continue
-        emitter = _area_emitter(model, meshes[model.id]) if sh.emitter() is not None else None
-        replace[model.id] = mesh_shape(meshes[model.id], sh.bsdf(), emitter)
+        emitter = area_emitter(model, meshes[model.id]) if sh.emitter() is not None else None
+        replace[model.id] = mesh_shape(meshes[model.id], model.render_bsdf or sh.bsdf(), emitter)
     return load_scene_dict(scene_dict(scene_model, replace))

@@ -11,8 +11,10 @@ the scene hash, and raises :class:`SolutionError` otherwise: a mismatched soluti
 error, never a wrong picture.
 
 ``shapes/NNN-<id>.ply``: one display mesh per shape (Mitsuba's PLY: float positions, faces,
-texture coordinates and vertex normals when the shape has them, and three float vertex attributes,
-:data:`ATTR_LIN`, :data:`ATTR_LIN_BACK`, :data:`ATTR_L`).
+texture coordinates and vertex normals when the shape has them, and the float vertex attributes
+:data:`ATTR_LIN`, :data:`ATTR_LIN_BACK`, :data:`ATTR_L` and, since the hybrid's ``direct=render``,
+:data:`ATTR_LIN_IND`, :data:`ATTR_LIN_IND_BACK`).  A solution written before those two reads as it
+did (its meshes' ``Lin_ind`` is None); only ``direct=render`` refuses it (solve again).
 
 ``solution.json``::
 
@@ -47,6 +49,8 @@ ELEMENTS = "elements.npz"
 ATTR_LIN = "vertex_Lin"  # cosine-weighted mean incident radiance (irradiance / pi), front side
 ATTR_LIN_BACK = "vertex_LinBack"  # the same on the back side (zero for one-sided shapes)
 ATTR_L = "vertex_color"  # outgoing radiance L (emission included), for viewers and exports
+ATTR_LIN_IND = "vertex_LinInd"  # the indirect part of vertex_Lin (no emitters), front side
+ATTR_LIN_IND_BACK = "vertex_LinIndBack"  # the same on the back side (zero for one-sided shapes)
 
 
 @dataclass
@@ -258,18 +262,23 @@ def read_ply(path, mesh_id: str, stats: dict | None = None) -> DisplayMesh:
     V = np.array(m.vertex_positions_buffer(), dtype=np.float64).reshape(-1, 3)
     F = np.array(m.faces_buffer(), dtype=np.int64).reshape(-1, 3)
 
-    def attr(name):
+    def attr(name, optional=False):
         if not m.has_attribute(name):
+            if optional:
+                return None
             raise SolutionError(f"the display mesh {path} has no {name} attribute")
         return np.array(m.attribute_buffer(name), dtype=np.float64).reshape(-1, 3)
 
     back = attr(ATTR_LIN_BACK)
+    ind, ind_back = attr(ATTR_LIN_IND, True), attr(ATTR_LIN_IND_BACK, True)
     uv = (np.array(m.vertex_texcoords_buffer(), dtype=np.float64).reshape(-1, 2)
           if m.has_vertex_texcoords() else None)
     normals = (np.array(m.vertex_normals_buffer(), dtype=np.float64).reshape(-1, 3)
                if m.has_vertex_normals() else None)
+    two_sided = bool(np.any(back))  # Lin_ind <= Lin: a zero back has a zero indirect part
     return DisplayMesh(mesh_id, V, F, attr(ATTR_L), attr(ATTR_LIN), dict(stats or {}),
-                       back if np.any(back) else None, uv, normals)
+                       back if two_sided else None, uv, normals, ind,
+                       ind_back if two_sided else None)
 
 
 def _ply_has_normals(path) -> bool:
@@ -284,12 +293,13 @@ def _ply_has_normals(path) -> bool:
 
 
 def mesh_shape(mesh, bsdf=None, emitter=None):
-    """A Mitsuba mesh of a display mesh, with its three radiance attributes.
+    """A Mitsuba mesh of a display mesh, with its radiance attributes (:func:`radiance_attributes`).
 
     Parameters
     ----------
     mesh : DisplayMesh
-        Positions ``V (n, 3)``, faces ``F (m, 3)``, ``L``, ``Lin`` (and ``Lin_back``) ``(n, 3)``,
+        Positions ``V (n, 3)``, faces ``F (m, 3)``, ``L``, ``Lin`` (and ``Lin_back``, ``Lin_ind``,
+        ``Lin_ind_back``) ``(n, 3)``,
         texture coordinates ``uv (n, 2)`` and shading ``normals (n, 3)`` when it has them.
     bsdf, emitter : Mitsuba objects, optional
         Attached to the mesh as they would be in a scene file.
@@ -312,7 +322,20 @@ def mesh_shape(mesh, bsdf=None, emitter=None):
     if normals is not None:  # shading normals, as the scene's shape has them
         p["vertex_normals"] = mi.Float(np.asarray(normals, np.float32).ravel())
     p.update()
-    back = mesh.Lin_back if mesh.Lin_back is not None else np.zeros_like(mesh.Lin)
-    for name, values in ((ATTR_LIN, mesh.Lin), (ATTR_L, mesh.L), (ATTR_LIN_BACK, back)):
+    for name, values in radiance_attributes(mesh):
         m.add_attribute(name, 3, mi.Float(np.asarray(values, np.float32).ravel()))
     return m
+
+
+def radiance_attributes(mesh) -> list:
+    """``[(attribute name, (n, 3) values)]`` of a display mesh, as files and bound meshes carry
+    them: ``Lin``, ``L``, ``Lin_back`` (zero for a one-sided shape) and, when the mesh has it,
+    ``Lin_ind`` and ``Lin_ind_back`` (zero for a one-sided shape)."""
+    back = mesh.Lin_back if mesh.Lin_back is not None else np.zeros_like(mesh.Lin)
+    out = [(ATTR_LIN, mesh.Lin), (ATTR_L, mesh.L), (ATTR_LIN_BACK, back)]
+    ind = getattr(mesh, "Lin_ind", None)
+    if ind is not None:
+        ind_back = getattr(mesh, "Lin_ind_back", None)
+        out += [(ATTR_LIN_IND, ind),
+                (ATTR_LIN_IND_BACK, ind_back if ind_back is not None else np.zeros_like(ind))]
+    return out

@@ -109,6 +109,18 @@ class Result:
             return T.gather(self.L - E) + self.H
         return T.gather(self.L) + T.environment(self.L_env)
 
+    @property
+    def Lin_ind(self) -> np.ndarray:
+        """The *indirect* part of :attr:`Lin`, (n, 3): light that left a surface by reflection,
+        ``T.gather(L - E)`` (footprint included), without emitters and environment.
+
+        The same in both ``direct`` modes: with ``shoot`` it is ``Lin - H``; with ``discrete``
+        the direct part is the gathered emission and environment (``Lin - Lin_ind``), whose
+        discrete-direction error is still in ``L`` and so in this one's first bounce.  The
+        hybrid's ``direct=render`` adds the direct light by emitter sampling per pixel.
+        """
+        return self.transport.gather(self.L - self.elements.E)
+
     def shape_means(self) -> list[dict]:
         """Area-weighted mean outgoing radiance of each shape's front side."""
         m = self.elements.shape_mean(self.L, side=0)

@@ -26,6 +26,10 @@ then costs O(elements x directions) gathers.  Guards measured to matter (``../sh
 * the first acceptable entry that faces away from the receiver (the back of a one-sided surface)
   blocks the ray (it gathers black); running off the end of the line gathers the environment.
 
+The loops over each direction's entries (insertion, sort along the lines, the neighbour search
+with its guards, the accumulation into ``A``) are compiled kernels (:mod:`.line_kernels`, numba);
+this module prepares their per-element inputs with numpy and runs directions on threads.
+
 Lines through the lattice of centre rays are continuous rays, so they cannot slip through a
 6-separating surface between two of its voxels: a surface's elements cover it without gaps.
 """
@@ -37,12 +41,17 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..voxels.voxelize import Elements
-from . import PairAccumulator, Transport
+from . import Transport
+from . import line_kernels as K
 
 DEFAULT_SPACING = 1.0
 DEFAULT_MAX_SKIP = 24
+#: The lattice is shifted by an irrational fraction of a cell so that centre rays of the
+#: (rational) discrete directions do not line up with voxel faces.
+LATTICE_SHIFT = np.array([0.6180339887498949, 0.4142135623730951])
 
 
 def orthonormal_basis(omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -56,8 +65,42 @@ def orthonormal_basis(omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, v
 
 
+class _Setup:
+    """The direction-independent inputs of the kernels (per element) for one spacing."""
+
+    def __init__(self, els: Elements, spacing: float):
+        self.els = els
+        self.s = spacing * els.grid.h
+        self.shift = LATTICE_SHIFT * self.s
+        self.tol = 1e-9 * els.grid.h
+        self.eps = 1e-4 * els.grid.h  # entries closer than this along the ray touch each other
+        lo, hi = els.box_min, els.box_max
+        self.c = 0.5 * (lo + hi)
+        self.half = 0.5 * (hi - lo)
+        # n . p of each element; the numpy code took it per entry with the same einsum
+        self.np_ = np.einsum("ij,ij->i", els.n, els.p)
+
+    def direction(self, omega: np.ndarray, weight: float, max_skip: int):
+        """Sorted entries of ``omega`` with their sources: :func:`.line_kernels.direction`."""
+        els = self.els
+        u, v = orthonormal_basis(omega)
+        # the dot products that t depends on with numpy's BLAS (row by row the values the
+        # numpy code took per entry), then the kernel
+        s2 = self.s ** 2
+        return K.direction(
+            els.n @ omega, els.n @ u, els.n @ v, self.np_, self.c, self.half, els.box_min,
+            els.box_max, omega, u, v, self.s, self.shift[0], self.shift[1], self.tol, self.eps,
+            els.group, els.shape, els.side, els.ijk, els.p, els.n, els.area, weight * s2 / np.pi,
+            max_skip)
+
+
 def line_entries(els: Elements, omega: np.ndarray, spacing: float):
     """Insert every element into the lines of direction ``omega`` that meet it.
+
+    A lattice of spacing ``s`` in the plane orthogonal to ``omega`` (shifted by
+    :data:`LATTICE_SHIFT` cells); a lattice point's centre ray meets an element when the ray's
+    hit on the element's plane lies in the element's box (half-open boxes ``[min, max)``
+    partition space, flat axes are closed).
 
     Returns
     -------
@@ -65,52 +108,23 @@ def line_entries(els: Elements, omega: np.ndarray, spacing: float):
     line : (k,) int64 line key
     t : (k,) float64 ray parameter of the hit on the element's plane
     """
-    s = spacing * els.grid.h
+    S = _Setup(els, spacing)
     u, v = orthonormal_basis(omega)
-    # the lattice is shifted by an irrational fraction of a cell so that centre rays of the
-    # (rational) discrete directions do not line up with voxel faces
-    shift = np.array([0.6180339887498949, 0.4142135623730951]) * s
-    ndw = els.n @ omega
-    idx = np.nonzero(np.abs(ndw) > 1e-7)[0]
-    lo, hi = els.box_min[idx], els.box_max[idx]
-    c = 0.5 * (lo + hi)
-    half = 0.5 * (hi - lo)
-    # candidate lines: lattice points inside the projection of the element's box
-    cu, cv = (c @ u - shift[0]) / s, (c @ v - shift[1]) / s
-    ru, rv = half @ np.abs(u) / s, half @ np.abs(v) / s
-    u0 = np.ceil(cu - ru - 1e-9).astype(np.int64)
-    v0 = np.ceil(cv - rv - 1e-9).astype(np.int64)
-    nu = np.maximum(np.floor(cu + ru + 1e-9).astype(np.int64) - u0 + 1, 0)
-    nv = np.maximum(np.floor(cv + rv + 1e-9).astype(np.int64) - v0 + 1, 0)
-    count = nu * nv
-    rep = np.repeat(np.arange(len(idx)), count)
-    local = np.arange(len(rep)) - np.repeat(np.cumsum(count) - count, count)
-    qu = u0[rep] + local // nv[rep]
-    qv = v0[rep] + local % nv[rep]
-    e = idx[rep]
-    # the centre ray q + t omega meets the element's plane n.(x - p) = 0 at t
-    a = s * qu + shift[0]
-    b = s * qv + shift[1]
-    n_e = els.n[e]
-    t = (np.einsum("ij,ij->i", n_e, els.p[e]) - a * (n_e @ u) - b * (n_e @ v)) / ndw[e]
-    # half-open boxes [min, max) partition space: a ray on a shared face counts once; flat
-    # axes (the plane of an axis-aligned facet) are closed
-    tol = 1e-9 * els.grid.h
-    inside = np.ones(len(e), bool)
-    for k in range(3):
-        x = a * u[k] + b * v[k] + t * omega[k]
-        lk, hk = lo[rep, k], hi[rep, k]
-        flat = hk - lk <= 2 * tol
-        inside &= (x >= lk - tol) & ((x < hk - tol) | (flat & (x <= hk + tol)))
-    e, qu, qv, t = e[inside], qu[inside], qv[inside], t[inside]
-    off = 1 << 31
-    line = (qu + off) * (1 << 32) + (qv + off)
-    return e, line, t
+    e, qu, qv, t = K.entries(
+        els.n @ omega, els.n @ u, els.n @ v, S.np_, S.c, S.half, els.box_min, els.box_max, omega,
+        u, v, S.s, S.shift[0], S.shift[1], S.tol)
+    return e, K.line_keys(qu, qv), t
 
 
 def gather_direction(els: Elements, omega: np.ndarray, weight: float, spacing: float,
                      max_skip: int):
     """Gathered samples of one antipodal pair of directions (``omega`` and ``-omega``).
+
+    The entries of :func:`line_entries` sorted by line, then along it (at equal ``t``, quantised
+    to ``eps = 1e-4`` voxel so that rounding cannot split a tie, entries facing ``+omega`` come
+    first: a receiver's touching neighbour, a shared edge, then lies on the side it gathers
+    from); each receiver then walks along its line towards the side it faces
+    (:func:`.line_kernels.find_sources`, the guards of the module docstring).
 
     Returns
     -------
@@ -123,98 +137,19 @@ def gather_direction(els: Elements, omega: np.ndarray, weight: float, spacing: f
     lines : int
         Number of non-empty lines.
     """
-    n = len(els)
-    e, line, t, d, eps = _sorted_entries(els, omega, spacing)
-    k = len(e)
-    src = _find_sources(els, e, line, t, d, eps, max_skip)
+    e, _, _, d, src, w, lines = _Setup(els, spacing).direction(omega, weight, max_skip)
     is_recv = d != 0
-    w = _line_weights(els, e, weight, spacing)
-    covered = np.bincount(e[is_recv], weights=w[is_recv], minlength=n)
-    lines = int(k > 0) + int(np.count_nonzero(line[1:] != line[:-1]))  # sorted by line
+    covered = np.bincount(e[is_recv], weights=w[is_recv], minlength=len(els))
     return e[is_recv], src[is_recv], w[is_recv], covered, lines
 
 
-def _sorted_entries(els: Elements, omega: np.ndarray, spacing: float):
-    """The line entries of ``omega`` sorted by line, then along it (:func:`line_entries`).
-
-    Returns ``e``, ``line``, ``t`` (sorted), ``d = n_e . omega`` of each entry and the tie
-    distance ``eps``.
-    """
-    e, line, t = line_entries(els, omega, spacing)
-    ndw = els.n @ omega
-    # at equal t, entries facing +omega come first: a receiver's touching neighbour (a shared
-    # edge) then lies on the side it gathers from (see the tie rules in _find_sources)
-    # (t is quantised to eps for the tie rule, so that rounding cannot split a tie)
-    eps = 1e-4 * els.grid.h  # entries closer than this along the ray touch each other
-    order = np.lexsort((-ndw[e], np.rint(t / eps), line))
-    e, line, t = e[order], line[order], t[order]
-    return e, line, t, ndw[e], eps
-
-
-def _find_sources(els: Elements, e, line, t, d, eps: float, max_skip: int) -> np.ndarray:
-    """Source element of each sorted entry along the direction it faces (``sign d > 0``).
-
-    Each receiver walks along its line, at most ``max_skip`` entries, towards the side its
-    normal faces.  Returns ``src`` (k,) int64: the source element, -1 escaped (off the end of
-    the line, also for entries with ``d = 0``), -2 blocked (a back face, or unresolved).
-    """
-    k = len(e)
-    grp = els.group[e]
-    shp, sde, ijk = els.shape[e], els.side[e], els.ijk[e]
-    P = els.p[e]
-    Nn = els.n[e]
-    src = np.full(k, -1, np.int64)
-    same_next = np.zeros(k, bool)
-    same_next[:-1] = (line[1:] == line[:-1]) & (np.abs(t[1:] - t[:-1]) <= eps)
-    for sign in (1, -1):
-        # a back face with a facing entry right behind it (the two sides of a two-sided
-        # surface, in either order) does not block: the ray meets the facing side
-        if sign == 1:
-            masked = np.zeros(k, bool)
-            masked[:-1] = same_next[:-1] & (d[:-1] > 0) & (d[1:] < 0)
-        else:
-            masked = np.zeros(k, bool)
-            masked[1:] = same_next[:-1] & (d[1:] < 0) & (d[:-1] > 0)
-        recv_idx = np.nonzero(d * sign > 0)[0]
-        m = recv_idx + sign
-        pending = recv_idx
-        for _ in range(max_skip):
-            if len(pending) == 0:
-                break
-            valid = (m >= 0) & (m < k)
-            mm = np.clip(m, 0, k - 1)
-            same_line = valid & (line[mm] == line[pending])
-            # found: facing the receiver -> source; facing away -> blocked; an entry that
-            # touches the receiver (a shared edge) counts only if it faces it
-            facing = d[mm] * sign < 0
-            # the other side of the receiver's own shape in the receiver's voxel or one
-            # touching it lies behind the surface (a facet of a thin curved shell whose plane
-            # the ray meets inside the facet's box but beside the facet): look past it
-            other_side = (shp[mm] == shp[pending]) & (sde[mm] != sde[pending]) & (
-                np.abs(ijk[mm] - ijk[pending]).max(axis=1) <= 1)
-            ok = same_line & ~masked[mm] & ~other_side & (grp[mm] != grp[pending]) & (
-                ((t[mm] - t[pending]) * sign > eps) | facing) & (
-                np.einsum("ij,ij->i", P[mm] - P[pending], Nn[pending]) > 0)
-            found = ok
-            src[pending[found & facing]] = e[mm[found & facing]]
-            src[pending[found & ~facing]] = -2
-            # off the end of the line: escaped (src stays -1)
-            keep = ~found & same_line
-            pending, m = pending[keep], m[keep] + sign
-        src[pending] = -2  # too many own-surface entries in a row: treat as blocked
-    return src
-
-
-def _line_weights(els: Elements, e, weight: float, spacing: float) -> np.ndarray:
-    """Weight of one line's sample at each entry: ``weight s^2 / (pi A_e)``."""
-    # Each line stands for the s x s bundle of rays around its centre ray.  Element i is met
-    # by A_i |n_i . omega| / s^2 lines on average, so one line carries the weight
-    # (dOmega |n.omega| / pi) / (A_i |n.omega| / s^2) = dOmega s^2 / (pi A_i): an unbiased
-    # estimate even for directions that happen to meet an element with no line at all
-    # (dividing by the actual count instead would give grazing directions, which miss small
-    # elements most often, too little weight: +23% on the parallel-plates view factor).
-    s2 = (spacing * els.grid.h) ** 2
-    return (weight * s2 / np.pi) / np.maximum(els.area[e], 1e-300)
+# Weight of one line's sample (the kernels' ``w = wscale / A_e``): each line stands for the
+# s x s bundle of rays around its centre ray.  Element i is met by A_i |n_i . omega| / s^2 lines
+# on average, so one line carries the weight (dOmega |n.omega| / pi) / (A_i |n.omega| / s^2)
+# = dOmega s^2 / (pi A_i): an unbiased estimate even for directions that happen to meet an
+# element with no line at all (dividing by the actual count instead would give grazing
+# directions, which miss small elements most often, too little weight: +23% on the
+# parallel-plates view factor).
 
 
 def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, spacing: float = DEFAULT_SPACING,
@@ -222,7 +157,8 @@ def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, spacing: float =
           progress=None, env=None) -> Transport:
     """Discrete-lines transport over the half direction set ``omega`` (D/2, 3), ``dOmega`` (D/2,).
 
-    Each half direction stands for itself and its antipode (equal weights).
+    Each half direction stands for itself and its antipode (equal weights).  Each receiver's
+    weights (hits, escapes and blocked rays) are normalised to sum to one.
 
     Parameters
     ----------
@@ -231,7 +167,7 @@ def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, spacing: float =
     max_skip : int
         How many own-surface entries a receiver may skip along a line before giving up.
     threads : int, optional
-        Worker threads for the per-direction set-up (default: CPU count).
+        Worker threads for the per-direction set-up (default: CPU count, at most 8).
     progress : callable(int), optional
         Called with the number of directions done after each one.
     env : callable((k, 3) directions) -> (k, 3) radiance, optional
@@ -242,20 +178,62 @@ def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, spacing: float =
     t0 = time.perf_counter()
     Le = None if env is None else (np.asarray(env(omega), float), np.asarray(env(-omega), float))
     n = len(els)
-    acc = PairAccumulator(n)
-    lines = 0
+    S = _Setup(els, spacing)
+    covered, env_w = np.zeros(n), np.zeros(n)
+    env_L = np.zeros((n, 3)) if Le is not None else np.zeros((0, 3))
+    counts = np.zeros(n, np.int64)
+    scratch = np.zeros((n, 5))
+    zero3 = np.zeros(3)
+    hits, lines, samples, blocked = [], 0, 0, 0
     threads = threads or min(os.cpu_count() or 1, 8)
 
     def one(d):
-        return gather_direction(els, omega[d], float(dOmega[d]), spacing, max_skip)
+        e, _, _, dk, src, w, nl = S.direction(omega[d], float(dOmega[d]), max_skip)
+        return e, src, w, dk, nl, K.compact_hits(e, src, w)
 
     with ThreadPoolExecutor(max_workers=threads) as pool:
-        for done, (recv, src, w, covered, nl) in enumerate(pool.map(one, range(len(omega)))):
-            acc.add(recv, src, w, None if Le is None else np.where(
-                (els.n[recv] @ omega[done] > 0)[:, None], Le[0][done], Le[1][done]))
-            acc.covered += covered
+        for done, (recv, src, w, dk, nl, hit) in enumerate(pool.map(one, range(len(omega)))):
+            blocked += K.reduce_direction(
+                recv, src, w, dk, zero3 if Le is None else Le[0][done],
+                zero3 if Le is None else Le[1][done], covered, env_w, env_L, counts, scratch)
+            hits.append(hit)
+            samples += len(recv)
             lines += nl
             if progress:
                 progress(done + 1)
-    stats = {"lines": lines, "spacing": spacing}
-    return acc.finish("lines", 2 * len(omega), time.perf_counter() - t0, stats)
+        scale = np.where(covered > 0, 1.0 / np.maximum(covered, 1e-300), 0.0)
+        A = _assemble(hits, counts, scale, n, pool, threads)
+    stats = {"lines": lines, "spacing": spacing, "samples": samples, "blocked": blocked,
+             "nnz": int(A.nnz), "uncovered": int((covered == 0).sum())}
+    return Transport(A, env_w * scale, "lines", 2 * len(omega), time.perf_counter() - t0, stats,
+                     env_L=None if Le is None else env_L * scale[:, None])
+
+
+def _assemble(hits, counts: np.ndarray, scale: np.ndarray, n: int, pool,
+              threads: int) -> sp.csr_matrix:
+    """``diag(scale) A`` from the hits ``(recv, src, w)`` of each direction, in direction order:
+    the samples of one (receiver, source) pair are summed in that order.  Rows are split into
+    ``threads`` ranges of about equal sample counts, assembled in parallel."""
+    indptr = np.zeros(n + 1, np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    cols = np.empty(indptr[-1], np.int32)
+    vals = np.empty(indptr[-1])
+    pos = indptr[:-1].copy()
+    cuts = np.searchsorted(indptr, np.linspace(0, indptr[-1], threads + 1)[1:-1])
+    bounds = [0, *sorted(set(int(c) for c in cuts) - {0, n}), n]
+
+    def rows(k):
+        lo, hi = bounds[k], bounds[k + 1]
+        for recv, src, w in hits:
+            K.scatter_hits(recv, src, w, pos, cols, vals, lo, hi)
+        return K.coalesce(indptr, cols, vals, scale, lo, hi, n)
+
+    parts = list(pool.map(rows, range(len(bounds) - 1)))
+    ptr = np.zeros(n + 1, np.int64)
+    np.cumsum(np.concatenate([p[0] for p in parts]), out=ptr[1:])
+    idx = np.concatenate([p[1] for p in parts])
+    val = np.concatenate([p[2] for p in parts])
+    itype = np.int32 if len(val) < 2**31 else np.int64
+    A = sp.csr_matrix((val, idx.astype(itype), ptr.astype(itype)), shape=(n, n))
+    A.has_sorted_indices = True
+    return A

@@ -1,0 +1,372 @@
+"""Compiled kernels of the discrete-lines transport (:mod:`.lines`): one direction's line
+entries, their sort along the lines, the neighbour search, and the accumulation into ``A``.
+
+Each step is a loop over the entries of one direction, compiled with numba.  Why numba (a
+dependency of its own, next to Dr.Jit): the set-up is a sort of each direction's entries by
+``(line, t)`` followed by a walk of variable length along each line with early exits (the guards
+of :func:`find_sources`); Dr.Jit has no sort and would evaluate every guard for every step of the
+walk, while numba runs the loops as written, on the CPU, releasing the GIL so that
+:func:`.lines.build` can run directions on several threads.  Measured in one run (2 shared
+cores, best of two; the sweeps of the same solve in brackets): the Cornell box at resolution
+64 (27.5k elements, 339 half directions) took 4.99 s with the numpy set-up this replaces (a
+vectorised pass per direction, ``lexsort``, a masked walk of ``max_skip`` steps, scipy's
+duplicate summation), 0.51 s with these kernels (0.16 s); at resolution 96 7.2 s, 1.9 s
+(0.54 s).
+
+Floating point follows the numpy code this replaces, operation by operation, so that every
+``t``, every guard and every weight is bit-identical to it (numba does not contract ``a * b + c``
+into a fused multiply-add without ``fastmath``).  The dot products ``t`` depends on
+(``n . omega``, ``n . u``, ``n . v``, ``n . p``) are computed by numpy, per element, by the
+caller (:mod:`.lines`), as BLAS and ``einsum`` computed them per entry; the box's projection,
+which only bounds the candidate lattice points of the exact test (widened by 1e-9 cell), is
+computed here; the tangent-plane guard's dot product (per entry pair) follows numpy's
+``einsum`` order for three terms on this build, ``(x0 y0 + x2 y2) + x1 y1``.  The one difference
+left is the order in which :func:`coalesce` sums the samples of one (receiver, source) pair:
+direction order, where scipy's duplicate summation followed its (unstable) index sort; ``A``
+has the same rows and columns and its values differ in the last bits (at most 2.2e-15
+relative on the bundled scenes; ``env``, ``env_L`` and the stats are bit-identical; see
+``tests/test_transport_speed.py``).
+
+The kernels are compiled on first use and cached on disk (``cache=True``: numba's
+``__pycache__`` next to this file, or its user cache when that is read-only); the first
+compilation takes ~10-25 s, loading the cache well under a second.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_OFF = 1 << 31  # line key: (qu + off) * 2^32 + (qv + off)
+
+
+@njit(nogil=True, cache=True)
+def entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, omega, u, v, s, shift0, shift1, tol):
+    """Every (element, line) pair whose centre ray meets the element's box, in element order,
+    then lattice ``qu``, then ``qv`` (the order of the numpy code).
+
+    ``ndw, nu_, nv_`` are ``n . omega, n . u, n . v`` and ``np_ = n . p`` per element; ``c``,
+    ``half`` the centre and half-extent of each element's box.  The candidate lattice points
+    are those inside the box's projection (widened by 1e-9 cell); each is then tested exactly.
+    Returns ``e, qu, qv, t``.
+    """
+    n = len(ndw)
+    cap = max(1024, 2 * n)
+    e = np.empty(cap, np.int64)
+    qu = np.empty(cap, np.int64)
+    qv = np.empty(cap, np.int64)
+    t = np.empty(cap, np.float64)
+    k = 0
+    u_0, u_1, u_2 = u[0], u[1], u[2]
+    v_0, v_1, v_2 = v[0], v[1], v[2]
+    w0, w1, w2 = omega[0], omega[1], omega[2]
+    flat_tol = 2 * tol
+    for i in range(n):
+        di = ndw[i]
+        if not abs(di) > 1e-7:
+            continue
+        c0, c1, c2 = c[i, 0], c[i, 1], c[i, 2]
+        h0, h1, h2 = half[i, 0], half[i, 1], half[i, 2]
+        cu = (c0 * u_0 + c1 * u_1 + c2 * u_2 - shift0) / s
+        cv = (c0 * v_0 + c1 * v_1 + c2 * v_2 - shift1) / s
+        ru = (h0 * abs(u_0) + h1 * abs(u_1) + h2 * abs(u_2)) / s
+        rv = (h0 * abs(v_0) + h1 * abs(v_1) + h2 * abs(v_2)) / s
+        u0 = np.int64(math.ceil(cu - ru - 1e-9))
+        v0 = np.int64(math.ceil(cv - rv - 1e-9))
+        u1 = np.int64(math.floor(cu + ru + 1e-9))
+        v1 = np.int64(math.floor(cv + rv + 1e-9))
+        ncand = max(u1 - u0 + 1, 0) * max(v1 - v0 + 1, 0)
+        if ncand == 0:
+            continue
+        if k + ncand > cap:
+            cap = 2 * (k + ncand)
+            e, qu, qv, t = _grow_i(e, cap), _grow_i(qu, cap), _grow_i(qv, cap), _grow_f(t, cap)
+        pi, nui, nvi = np_[i], nu_[i], nv_[i]
+        # the box test of the numpy code: x >= min - tol and (x < max - tol, or x <= max + tol
+        # on a flat axis), each bound computed as there
+        lo0, lo1, lo2 = box_min[i, 0] - tol, box_min[i, 1] - tol, box_min[i, 2] - tol
+        g0, g1, g2 = box_max[i, 0], box_max[i, 1], box_max[i, 2]
+        f0 = g0 - box_min[i, 0] <= flat_tol
+        f1 = g1 - box_min[i, 1] <= flat_tol
+        f2 = g2 - box_min[i, 2] <= flat_tol
+        gm0, gm1, gm2 = g0 - tol, g1 - tol, g2 - tol
+        gp0, gp1, gp2 = g0 + tol, g1 + tol, g2 + tol
+        for a_q in range(u0, u1 + 1):
+            a = s * np.float64(a_q) + shift0
+            pa = pi - a * nui
+            au, av, aw = a * u_0, a * u_1, a * u_2
+            for b_q in range(v0, v1 + 1):
+                b = s * np.float64(b_q) + shift1
+                tt = (pa - b * nvi) / di
+                x0 = au + b * v_0 + tt * w0
+                x1 = av + b * v_1 + tt * w1
+                x2 = aw + b * v_2 + tt * w2
+                ok = ((x0 >= lo0) & ((x0 < gm0) | (f0 & (x0 <= gp0)))
+                      & (x1 >= lo1) & ((x1 < gm1) | (f1 & (x1 <= gp1)))
+                      & (x2 >= lo2) & ((x2 < gm2) | (f2 & (x2 <= gp2))))
+                e[k] = i  # written always, kept when inside (no unpredictable branch)
+                qu[k] = a_q
+                qv[k] = b_q
+                t[k] = tt
+                k += np.int64(ok)
+    return e[:k], qu[:k], qv[:k], t[:k]
+
+
+@njit(nogil=True, cache=True)
+def _grow_i(x, cap):
+    y = np.empty(cap, x.dtype)
+    y[:len(x)] = x
+    return y
+
+
+@njit(nogil=True, cache=True)
+def _grow_f(x, cap):
+    y = np.empty(cap, x.dtype)
+    y[:len(x)] = x
+    return y
+
+
+@njit(nogil=True, cache=True)
+def line_keys(qu, qv):
+    """The int64 line key of lattice points ``(qu, qv)``."""
+    return (qu + _OFF) * (np.int64(1) << 32) + (qv + _OFF)
+
+
+@njit(nogil=True, cache=True)
+def sort_entries(qu, qv, t, dk, eps):
+    """Stable order of the entries by line, then ``rint(t / eps)``, then ``-dk`` (``dk = n . omega``
+    of each entry): the order of ``np.lexsort((-dk, np.rint(t / eps), line))``.
+
+    A counting sort by line, then an insertion sort inside each line (lines hold a few
+    entries).  Lines are ordered like their int64 keys (:func:`line_keys`): ``qu``, then ``qv``,
+    except that the key wraps around for ``qu >= 0`` (``(qu + 2^31) 2^32 >= 2^63``), which puts
+    the lines of ``qu >= 0`` first; keys stay distinct, and this order is kept.
+    """
+    k = len(qu)
+    order = np.empty(k, np.int64)
+    if k == 0:
+        return order
+    umin, umax, vmin, vmax = qu.min(), qu.max(), qv.min(), qv.max()
+    nvb = vmax - vmin + 1
+    nbins = (umax - umin + 1) * nvb
+    if nbins > 8 * k + 4096:  # a sparse lattice: sort the keys instead
+        order[:] = np.argsort(line_keys(qu, qv), kind="mergesort")
+        start = np.empty(k + 1, np.int64)
+        m = 0
+        key = line_keys(qu, qv)
+        for j in range(k):
+            if j == 0 or key[order[j]] != key[order[j - 1]]:
+                start[m] = j
+                m += 1
+        start[m] = k
+        start = start[:m + 1]
+    else:
+        p0 = max(umin, 0)
+        npos = max(umax - p0 + 1, 0)  # bins of qu >= 0 first (the keys' order)
+        count = np.zeros(nbins + 1, np.int64)
+        bins = np.empty(k, np.int64)
+        for j in range(k):
+            ur = qu[j] - p0 if qu[j] >= 0 else npos + qu[j] - umin
+            bins[j] = ur * nvb + (qv[j] - vmin)
+            count[bins[j] + 1] += 1
+        for b in range(nbins):
+            count[b + 1] += count[b]
+        pos = count[:-1].copy()
+        for j in range(k):
+            order[pos[bins[j]]] = j
+            pos[bins[j]] += 1
+        start = count
+    tq = np.rint(t / eps)
+    nd = -dk
+    for g in range(len(start) - 1):
+        lo, hi = start[g], start[g + 1]
+        for j in range(lo + 1, hi):  # stable insertion sort by (tq, nd)
+            x = order[j]
+            m = j - 1
+            while m >= lo:
+                y = order[m]
+                if tq[y] > tq[x] or (tq[y] == tq[x] and nd[y] > nd[x]):
+                    order[m + 1] = y
+                    m -= 1
+                else:
+                    break
+            order[m + 1] = x
+    return order
+
+
+@njit(nogil=True, cache=True)
+def find_sources(e, line, t, d, grp, shp, sde, ijk, P, Nn, eps, max_skip):
+    """Source element of each sorted entry along the side it faces (``sign d > 0``).
+
+    The guards of :func:`.lines.gather_direction`, per entry: a receiver walks along its line,
+    at most ``max_skip`` entries, and takes the first one that is on the same line, not masked
+    (a back face with a facing entry right behind it), not the other side of its own shape in
+    its voxel or one touching it, not of its own surface, in front of its tangent plane and
+    either farther than ``eps`` along the ray or facing it.  Returns ``src`` (k,) int64: the
+    source element, -1 escaped (off the end of the line), -2 blocked (a back face, or
+    ``max_skip`` exhausted).  ``grp, shp, sde, ijk, P, Nn`` are per element (indexed by ``e``).
+    """
+    k = len(e)
+    src = np.full(k, -1, np.int64)
+    same_next = np.zeros(k, np.bool_)
+    for j in range(k - 1):
+        same_next[j] = (line[j + 1] == line[j]) and (abs(t[j + 1] - t[j]) <= eps)
+    for i in range(k):
+        sign = 1 if d[i] > 0 else -1
+        if not d[i] * sign > 0:
+            continue
+        ei = e[i]
+        m = i + sign
+        res = -2  # too many own-surface entries in a row: treat as blocked
+        for _ in range(max_skip):
+            if m < 0 or m >= k or line[m] != line[i]:
+                res = -1  # off the end of the line: escaped
+                break
+            if sign == 1:
+                masked = m < k - 1 and same_next[m] and d[m] > 0 and d[m + 1] < 0
+            else:
+                masked = m >= 1 and same_next[m - 1] and d[m] < 0 and d[m - 1] > 0
+            em = e[m]
+            facing = d[m] * sign < 0
+            other_side = shp[em] == shp[ei] and sde[em] != sde[ei] and (
+                abs(ijk[em, 0] - ijk[ei, 0]) <= 1 and abs(ijk[em, 1] - ijk[ei, 1]) <= 1
+                and abs(ijk[em, 2] - ijk[ei, 2]) <= 1)
+            if (not masked and not other_side and grp[em] != grp[ei]
+                    and ((t[m] - t[i]) * sign > eps or facing)):
+                x0 = (P[em, 0] - P[ei, 0]) * Nn[ei, 0]
+                x1 = (P[em, 1] - P[ei, 1]) * Nn[ei, 1]
+                x2 = (P[em, 2] - P[ei, 2]) * Nn[ei, 2]
+                if (x0 + x2) + x1 > 0:  # numpy einsum's order for three terms
+                    res = em if facing else -2
+                    break
+            m += sign
+        src[i] = res
+    return src
+
+
+@njit(nogil=True, cache=True)
+def direction(ndw, nu_, nv_, np_, c, half, box_min, box_max, omega, u, v, s, shift0, shift1,
+              tol, eps, grp, shp, sde, ijk, P, Nn, area, wscale, max_skip):
+    """One direction end to end: entries, sorted, their sources and weights.
+
+    Returns ``e, line, t, src, w`` in the sorted order and the number of non-empty lines;
+    ``w = wscale / area_e`` with ``wscale = weight s^2 / pi``.
+    """
+    e, qu, qv, t = entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, omega, u, v, s,
+                           shift0, shift1, tol)
+    k = len(e)
+    dk = np.empty(k)
+    for j in range(k):
+        dk[j] = ndw[e[j]]
+    order = sort_entries(qu, qv, t, dk, eps)
+    e, t, dk = e[order], t[order], dk[order]
+    line = line_keys(qu[order], qv[order])
+    src = find_sources(e, line, t, dk, grp, shp, sde, ijk, P, Nn, eps, max_skip)
+    w = np.empty(k)
+    for j in range(k):
+        w[j] = wscale / max(area[e[j]], 1e-300)
+    nlines = 0
+    for j in range(k):
+        if j == 0 or line[j] != line[j - 1]:
+            nlines += 1
+    return e, line, t, dk, src, w, nlines
+
+
+@njit(nogil=True, cache=True)
+def reduce_direction(recv, src, w, d, Le0, Le1, covered, env, env_L, counts, scratch):
+    """Add one direction's samples to ``covered``, ``env``, ``env_L`` (if it has rows) and the
+    per-receiver hit ``counts``, summing each receiver's samples of this direction first (in
+    entry order), then adding that sum: the order of ``np.bincount`` per direction.
+
+    ``scratch`` (n, 5) is zero on entry and left zero.  Returns the number of blocked samples.
+    """
+    has_env = env_L.shape[0] > 0
+    blocked = 0
+    for j in range(len(recv)):
+        r = recv[j]
+        scratch[r, 0] += w[j]
+        if src[j] == -1:
+            scratch[r, 1] += w[j]
+            if has_env:
+                Le = Le0 if d[j] > 0 else Le1
+                for c in range(3):
+                    scratch[r, 2 + c] += w[j] * Le[c]
+        elif src[j] >= 0:
+            counts[r] += 1
+        else:
+            blocked += 1
+    for j in range(len(recv)):
+        r = recv[j]
+        if scratch[r, 0] != 0.0 or scratch[r, 1] != 0.0:
+            covered[r] += scratch[r, 0]
+            env[r] += scratch[r, 1]
+            if has_env:
+                for c in range(3):
+                    env_L[r, c] += scratch[r, 2 + c]
+            for c in range(5):
+                scratch[r, c] = 0.0
+    return blocked
+
+
+@njit(nogil=True, cache=True)
+def compact_hits(recv, src, w):
+    """The hits (``src >= 0``) of one direction: ``recv, src`` as int32 and ``w``."""
+    k = 0
+    for j in range(len(src)):
+        if src[j] >= 0:
+            k += 1
+    r32 = np.empty(k, np.int32)
+    s32 = np.empty(k, np.int32)
+    wh = np.empty(k)
+    k = 0
+    for j in range(len(src)):
+        if src[j] >= 0:
+            r32[k] = recv[j]
+            s32[k] = src[j]
+            wh[k] = w[j]
+            k += 1
+    return r32, s32, wh
+
+
+@njit(nogil=True, cache=True)
+def scatter_hits(recv, src, w, pos, cols, vals, rlo, rhi):
+    """Append one direction's hits of receivers ``rlo <= r < rhi`` to their receiver's bucket
+    (CSR layout, ``pos`` the next free slot of each row): buckets keep direction order."""
+    for j in range(len(recv)):
+        r = recv[j]
+        if rlo <= r < rhi:
+            cols[pos[r]] = src[j]
+            vals[pos[r]] = w[j]
+            pos[r] += 1
+
+
+@njit(nogil=True, cache=True)
+def coalesce(indptr, cols, vals, scale, rlo, rhi, n):
+    """Rows ``rlo <= r < rhi`` of ``diag(scale) A``: each row's samples summed by source, in
+    bucket order.  Returns the row lengths, column indices (sorted per row) and values."""
+    acc = np.zeros(n)
+    seen = np.zeros(n, np.bool_)
+    nrow = np.zeros(rhi - rlo, np.int64)
+    base = indptr[rlo]
+    out_idx = np.empty(indptr[rhi] - base, np.int32)
+    out_val = np.empty(indptr[rhi] - base)
+    m = 0
+    for r in range(rlo, rhi):
+        m0 = m
+        for j in range(indptr[r], indptr[r + 1]):
+            cj = cols[j]
+            if not seen[cj]:
+                seen[cj] = True
+                out_idx[m] = cj
+                m += 1
+            acc[cj] += vals[j]
+        out_idx[m0:m] = np.sort(out_idx[m0:m])
+        for q in range(m0, m):
+            cj = out_idx[q]
+            out_val[q] = scale[r] * acc[cj]
+            acc[cj] = 0.0
+            seen[cj] = False
+        nrow[r - rlo] = m - m0
+    return nrow, out_idx[:m], out_val[:m]

@@ -1,0 +1,158 @@
+"""The denoised path tracer (Mitsuba ``path`` + albedo/normal AOVs + Intel Open Image Denoise):
+the library (``render/denoise.py``), the ``path-oidn`` comparison method, ``discrad render
+--denoise`` and its errors."""
+
+import json
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from mitsuba_discrad import load_scene
+from mitsuba_discrad.cli.app import main
+from mitsuba_discrad.compare import metrics as M
+from mitsuba_discrad.compare import references as REF
+from mitsuba_discrad.errors import DiscradError
+from mitsuba_discrad.render import denoise as D
+from mitsuba_discrad.render import images as R
+
+
+@pytest.fixture(scope="module")
+def box():
+    return load_scene("cornell-box")
+
+
+@pytest.fixture()
+def cache(tmp_path, monkeypatch):
+    d = tmp_path / "cache"
+    monkeypatch.setenv("DISCRAD_CACHE", str(d))
+    return d
+
+
+@pytest.fixture()
+def no_pyoidn(monkeypatch):
+    """``import pyoidn`` raises ImportError (as when it is not installed)."""
+    monkeypatch.setitem(sys.modules, "pyoidn", None)
+
+
+def test_aov_images_are_albedo_and_unit_normals(box):
+    sensor = R.make_sensor(box.mi_scene, (24, 16), 4, 0)
+    albedo, normal, seconds = D.aov_images(box.mi_scene, sensor, 4, 0)
+    assert albedo.shape == normal.shape == (16, 24, 3) and seconds > 0
+    assert albedo.dtype == np.float32 and 0 <= albedo.min() and albedo.max() <= 1
+    # the box fills the view: every pixel has a surface, its normal (pixel mean) near unit
+    length = np.linalg.norm(normal, axis=2)
+    assert np.median(length) == pytest.approx(1.0, abs=1e-3)
+
+
+def test_denoising_lowers_the_error_of_a_noisy_path_image(box):
+    """Cornell box 64x64, path at 4 spp against a 512-spp path reference (its own noise
+    subtracted): relMSE 4.3e-2 noisy, denoised 3.8-6.4x lower over seeds 0-11 (mean 4.8; seed 0:
+    4.6).  At 32x32 OIDN gains nothing (0.5-1.6x): too few pixels per feature.  (256x256, 2048
+    spp reference: 36x at 4 spp, 30x at 16, 17x at 64, 9x at 256.)"""
+    res = (64, 64)
+    ref = REF.reference_image(box, 512, res, cache=False)
+    noise = M.reference_noise(ref["image"], ref["variance"])
+    r = D.denoised_path(box.mi_scene, res, 4, seed=0)
+    assert set(r["seconds"]) == {"render", "aovs", "denoise", "total"}
+    assert r["seconds"]["total"] == pytest.approx(
+        r["seconds"]["render"] + r["seconds"]["aovs"] + r["seconds"]["denoise"])
+    plain, _ = R.render_image(box.mi_scene, R.integrator_dict("path"),
+                              R.make_sensor(box.mi_scene, res, 4, 0), 4, 0)
+    np.testing.assert_array_equal(r["noisy"], plain)  # the colour is path's own image
+    noisy = M.relmse(r["noisy"], ref["image"]) - noise
+    denoised = M.relmse(r["image"], ref["image"]) - noise
+    assert noisy / denoised > 2.5, (noisy, denoised)
+    assert abs(M.brightness_ratio(r["image"], ref["image"]) - 1) < 0.05
+
+
+def test_path_oidn_method_runs_and_records_its_time_breakdown(tmp_path, cache, box):
+    from mitsuba_discrad.compare.methods import METHODS, run_spec, run_task
+    from mitsuba_discrad.compare.presets import PRESETS, build_specs, spec_name
+
+    assert "path-oidn" in METHODS
+    out = run_spec(box, {"method": "path-oidn", "spp": 2}, (16, 16), seed=1)
+    assert out["image"].shape == (16, 16, 3) and out["stats"]["samples"] == 2 * 16 * 16
+    ref = REF.write_reference(REF.reference_image(box, 16, (16, 16), passes=4),
+                              tmp_path / "ref.exr")
+    spec = {"method": "path-oidn", "spp": 4}
+    rec = run_task({"name": spec_name(spec), "scene": "cornell-box", "res": [16, 16],
+                    "spec": spec, "seed": 3, "reference": {"exr": ref["exr"], "var": ref["var"]},
+                    "out_dir": str(tmp_path / "runs")})
+    s = rec["seconds"]
+    assert set(s) == {"render", "aovs", "denoise", "total"} and min(s.values()) > 0
+    assert rec["time"] == pytest.approx(s["render"] + s["aovs"] + s["denoise"])
+    assert rec["metrics"]["relmse"] > 0
+    saved = json.loads((tmp_path / "runs" / "path-oidn-00004.json").read_text())
+    assert saved["seconds"] == s
+    specs = build_specs(PRESETS["quick"], ("path-oidn",))
+    assert [x["spp"] for x in specs] == [4, 16, 64, 256]
+
+
+def test_the_second_headline_is_discrad_against_path_oidn():
+    from mitsuba_discrad.compare.index import peer_headline
+    from mitsuba_discrad.compare.report import summarize_peer
+
+    def rec(name, method, t, e, **spec):
+        return {"name": name, "time": t, "spec": {"method": method, **spec},
+                "metrics": {"relmse_vs_truth": e}}
+
+    records = [rec("path-oidn-00004", "path-oidn", 1.0, 4e-3, spp=4),
+               rec("path-oidn-00016", "path-oidn", 4.0, 1e-3, spp=16),
+               rec("path-00004", "path", 1.0, 4e-2, spp=4),
+               rec("path-00016", "path", 4.0, 1e-2, spp=16),
+               rec("d", "discrad", 2.0, 1e-3, resolution=8, sphere_radius=2.0)]
+    p = summarize_peer(records)
+    # path + OIDN at 2 s on its power law (error ~ 1/t): 2e-3, twice discrad's
+    assert p["discrad_run"] == "d" and p["baseline"] == "path-oidn"
+    assert p["equal_time_error_ratio"] == pytest.approx(2.0)
+    assert p["equal_error_time_ratio"] == pytest.approx(2.0)
+    lines = "\n".join(peer_headline(p))
+    assert "equal-time error ratio vs path + OIDN" in lines and "**2.00**" in lines
+    assert summarize_peer(records[2:]) is None and peer_headline(None) == []
+
+
+def test_render_denoise_writes_the_denoised_image(tmp_path):
+    sol = tmp_path / "sol"
+    r = CliRunner().invoke(main, ["solve", "cornell-box", "-o", str(sol), "--resolution", "12",
+                                  "--sphere-radius", "2", "--quiet"])
+    assert r.exit_code == 0, r.output
+    args = ["render", "cornell-box", "--solution", str(sol), "--res", "32x32", "--spp", "4"]
+    plain = CliRunner().invoke(main, [*args, "-o", str(tmp_path / "plain.exr"), "--json"])
+    assert plain.exit_code == 0, plain.output
+    r = CliRunner().invoke(main, [*args, "--denoise", "-o", str(tmp_path / "d.exr"), "--json"])
+    assert r.exit_code == 0, r.output
+    info = json.loads(r.stdout)
+    assert info["denoised"] and info["seconds"]["aovs"] > 0 and info["seconds"]["denoise"] > 0
+    assert not json.loads(plain.stdout)["denoised"]
+    img, noisy = R.read_exr(tmp_path / "d.exr"), R.read_exr(tmp_path / "plain.exr")
+    assert img.shape == noisy.shape == (32, 32, 3) and (tmp_path / "d.png").is_file()
+    assert not np.array_equal(img, noisy)
+    assert abs(img.mean() / noisy.mean() - 1) < 0.05  # denoising keeps the brightness
+
+
+def test_missing_pyoidn_is_one_error_line(tmp_path, no_pyoidn):
+    with pytest.raises(DiscradError, match="pip install pyoidn"):
+        D.denoise(np.ones((4, 4, 3), np.float32))
+    sol = tmp_path / "sol"
+    r = CliRunner().invoke(main, ["solve", "cornell-box", "-o", str(sol), "--resolution", "8",
+                                  "--sphere-radius", "2", "--quiet"])
+    assert r.exit_code == 0, r.output
+    r = CliRunner().invoke(main, ["render", "cornell-box", "--solution", str(sol), "--res",
+                                  "8x8", "--spp", "1", "--denoise", "-o", str(tmp_path / "d.exr")])
+    assert r.exit_code == 2 and "Traceback" not in r.output and r.stdout == ""
+    errors = [x for x in r.stderr.splitlines() if x.strip()]
+    assert len(errors) == 1 and errors[0].startswith("error: denoising needs the pyoidn"), errors
+    assert not (tmp_path / "d.exr").exists()
+
+
+def test_oidn_errors_become_one_discrad_error():
+    color = np.ones((8, 8, 3), np.float32)
+    with pytest.raises(DiscradError) as ex:
+        D.denoise(color, np.ones((4, 4, 3), np.float32), np.ones((4, 4, 3), np.float32))
+    assert str(ex.value).startswith("OIDN denoising failed: ") and "\n" not in str(ex.value)
+    with pytest.raises(DiscradError, match="needs the albedo"):
+        D.denoise(color, None, color)
+    out = D.denoise(np.full((8, 8, 3), np.nan, np.float32))  # NaN is set to 0 first
+    assert np.isfinite(out).all()
