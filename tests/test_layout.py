@@ -107,3 +107,15 @@ def test_library_modules_are_small():
     long = {name: n for name, p in _modules().items()
             if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, long
+
+
+def test_every_package_is_installed():
+    """pyproject.toml lists its packages by name: a new sub-package must be listed too, or a
+    (non-editable) install leaves it out."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+                 ["packages"])
+    found = {".".join((PACKAGE, *p.parent.relative_to(ROOT / PACKAGE).parts)).rstrip(".")
+             for p in (ROOT / PACKAGE).rglob("__init__.py")}
+    assert found <= listed, sorted(found - listed)
