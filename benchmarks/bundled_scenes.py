@@ -102,10 +102,10 @@ def solve_defaults(model):
         "display_faces": int(sum(len(m.F) for m in meshes))}
 
 
-def hybrid(model, sol, spp: int) -> tuple[np.ndarray, float]:
+def hybrid(model, sol, spp: int, direct: str | None = None) -> tuple[np.ndarray, float]:
     """The hybrid at the scene's film size: (image, seconds of a warm render)."""
-    render_solution(model, sol, "discrad", spp, None, seed=SEED + 1)  # warm-up (JIT)
-    r = render_solution(model, sol, "discrad", spp, None, seed=SEED)
+    render_solution(model, sol, "discrad", spp, None, seed=SEED + 1, direct=direct)  # warm-up
+    r = render_solution(model, sol, "discrad", spp, None, seed=SEED, direct=direct)
     return r["image"], r["seconds"]["render"]
 
 
@@ -152,7 +152,7 @@ def run_scene(name: str, args, images: Path) -> dict:
                          "relmse_noise": reference_noise(ref["image"], ref["variance"])},
            "hybrid": {}, "path": {}}
     for spp in (DEFAULT_SPP, EQUAL_SPP):
-        img, secs = hybrid(model, sol, spp)
+        img, secs = hybrid(model, sol, spp, args.direct)
         rec["hybrid"][str(spp)] = dict(compare(img, ref), seconds=secs)
         write_images(img, images / f"{name}-discrad-{spp:03d}.exr")
     img, secs = path(model, EQUAL_SPP)
@@ -196,6 +196,8 @@ def main(argv=None):
                     help="Reference samples in all (spp x pixels).")
     ap.add_argument("--quick", action="store_true", help="Smoke run: 2^22 reference samples, "
                     "results not written unless --out is given.")
+    ap.add_argument("--direct", default=None, help="The hybrid's direct light (radiosity | "
+                    "render; default: the integrator's default).")
     ap.add_argument("--out", default=None, help=f"Results JSON (default {DEFAULT_OUT}).")
     ap.add_argument("--images", default=str(ROOT / "out" / "bundled_scenes"))
     args = ap.parse_args(argv)

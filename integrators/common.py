@@ -1,7 +1,8 @@
 """What the discrad integrators share (Mitsuba's ``ad/integrators/common.py`` habit).
 
 The checked plugin parameters (:func:`read_params`), the solution binding
-(:class:`SolutionIntegrator`: a solution given in XML is attached to the scene's meshes once),
+(:class:`SolutionIntegrator`: a solution given in XML is attached to the scene's meshes once;
+the final gather's short-ray length is taken from its voxel size when not given),
 the Gouraud-interpolated incident radiance of the side a ray hits (:func:`incident`: total, or its
 indirect part), the power heuristic (:func:`mis_weight`), and the facet overlay
 (:func:`facet_mask`, lines a given number of pixels wide).
@@ -14,7 +15,7 @@ import mitsuba as mi
 import numpy as np
 
 from mitsuba_discrad.errors import SolutionError
-from mitsuba_discrad.render.images import DIRECT_LIGHT
+from mitsuba_discrad.render.images import DIRECT_LIGHT, GATHER_GLOSSY, gather_cutoff
 from mitsuba_discrad.solution.binding import attach
 from mitsuba_discrad.solution.format import (
     ATTR_LIN,
@@ -24,7 +25,7 @@ from mitsuba_discrad.solution.format import (
 )
 
 PARAMS = ("solution", "max_depth", "glossy", "facets", "facet_width", "hide_emitters",
-          "direct")
+          "direct", "gather", "gather_min_distance", "gather_glossy")
 GLOSSY_MODES = ("trace", "radiosity")
 DIRECT_MODES = DIRECT_LIGHT  # the ``direct`` parameter: radiosity (default) or render
 
@@ -46,6 +47,10 @@ def read_params(props, allowed=PARAMS, name="discrad"):
         "facets": bool(props.get("facets", False)),
         "facet_width": float(props.get("facet_width", 1.0)),
         "hide_emitters": bool(props.get("hide_emitters", False)),
+        "gather": int(props.get("gather", 0)),
+        "gather_min_distance": (float(props["gather_min_distance"])
+                                if "gather_min_distance" in props else None),
+        "gather_glossy": props.get("gather_glossy", GATHER_GLOSSY[0]),
     }
     if out["max_depth"] < 1:
         raise ValueError(f"{name} integrator: max_depth must be >= 1, got {out['max_depth']}")
@@ -55,6 +60,15 @@ def read_params(props, allowed=PARAMS, name="discrad"):
     if out["direct"] not in DIRECT_MODES:
         raise ValueError(f"{name} integrator: direct={out['direct']!r} is not allowed; "
                          f"allowed: {', '.join(DIRECT_MODES)}")
+    if out["gather"] < 0:
+        raise ValueError(f"{name} integrator: gather must be >= 0, got {out['gather']}")
+    gmd = out["gather_min_distance"]
+    if gmd is not None and not (gmd >= 0 and gmd < float("inf")):
+        raise ValueError(f"{name} integrator: gather_min_distance must be a finite length "
+                         f">= 0, got {gmd}")
+    if out["gather_glossy"] not in GATHER_GLOSSY:
+        raise ValueError(f"{name} integrator: gather_glossy={out['gather_glossy']!r} is not "
+                         f"allowed; allowed: {', '.join(GATHER_GLOSSY)}")
     if out["facet_width"] <= 0:
         raise ValueError(f"{name} integrator: facet_width must be > 0, got "
                          f"{out['facet_width']}")
@@ -158,11 +172,12 @@ def mis_weight(pdf_a, pdf_b):
 
 def check_indirect(scene) -> None:
     """Refuse a scene whose solved meshes carry ``vertex_Lin`` but not ``vertex_LinInd``
-    (a solution written before ``direct=render``)."""
+    (a solution written before ``direct=render``), which ``direct=render`` and ``gather`` need."""
     old = [sh.id() for sh in scene.shapes()
            if sh.is_mesh() and sh.has_attribute(ATTR_LIN) and not sh.has_attribute(ATTR_LIN_IND)]
     if old:
-        raise SolutionError(f"discrad integrator: direct='render' needs the indirect incident "
+        raise SolutionError(f"discrad integrator: direct='render' and gather need the indirect "
+                            f"incident "
                             f"radiance ({ATTR_LIN_IND}), which the meshes {old[:5]} have not: the "
                             f"solution was written by an older mitsuba-discrad; solve again")
 
@@ -185,6 +200,9 @@ class SolutionIntegrator(mi.SamplingIntegrator):
         self.facet_width = p["facet_width"]
         self.hide_emitters = p["hide_emitters"]
         self.direct = p["direct"]
+        self.gather = p["gather"]
+        self.gather_min_distance = p["gather_min_distance"]
+        self.gather_glossy = p["gather_glossy"]
         self._bound = set()
 
     def bind(self, scene) -> None:
@@ -194,8 +212,13 @@ class SolutionIntegrator(mi.SamplingIntegrator):
             return
         if self.solution:
             attach(scene, self.solution)
-        if self.direct == "render":
+        if self.direct == "render" or self.gather:
             check_indirect(scene)
+        if self.gather and self.gather_min_distance is None:
+            if not self.solution:
+                raise SolutionError("discrad integrator: gather > 0 needs gather_min_distance "
+                                    "(no solution to take the voxel size from)")
+            self.gather_min_distance = gather_cutoff(self.solution)
         self._bound.add(id(scene))
 
     def aov_names(self):

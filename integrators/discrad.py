@@ -29,6 +29,31 @@ Hybrid discrete radiosity (:monosp:`discrad`)
      ``path``, every emitter type; the diffuse lobe then takes only the *indirect* incident
      radiance of the solution (``vertex_LinInd``: solutions written before it are refused).
      (Default: ``radiosity``)
+ * - gather
+   - |int|
+   - Final gather: ``N >= 1`` rays, sampled from the diffuse lobe, at every camera-visible
+     diffuse hit (the camera ray's hit and hits after delta bounces only); each ray's hit
+     gives the radiosity's *outgoing* diffuse radiance (its interpolated ``vertex_Lin`` times
+     its diffuse lobe) instead of the receiver's own interpolated incident radiance. ``0``: no
+     gather (the receiver's ``vertex_Lin`` / ``vertex_LinInd``). (Default: 0)
+ * - gather_min_distance
+   - |float|
+   - Short-ray rule of the gather: a gather ray that hits a surface nearer than this (world
+     units) takes the receiver's own interpolated incident radiance instead of the hit's (at
+     contacts and in corners the radiosity is only voxel-accurate, and the hit's value would
+     bring the voxel error back). ``0`` turns the rule off. ``discrad render`` sets it to
+     ``c h`` (``h`` the solution's voxel size, ``c = GATHER_MIN_VOXELS``, ``render/images.py``:
+     0, the rule off, since c = 0.5, 1, 2 measured a higher error at contacts and overall).
+     (Default: ``c h`` of ``solution``; without one it must be given)
+ * - gather_glossy
+   - |string|
+   - A gather ray that lands on a surface with a delta or traced glossy lobe: ``receiver``:
+     that lobe's part is the lobe's albedo (one sample of it) times the receiver's own incident
+     radiance (a mirror then passes on what the receiver sees), ``diffuse``: only the hit's
+     diffuse radiosity part is taken (a mirror is black: its reflection is lost). Either way
+     the hit's diffuse part is its radiosity. Measured on ``cornell-box-specular`` (128x128,
+     gather 4, 64 spp): relMSE 5.5e-3, brightness 0.985 (receiver) against 6.4e-3, 0.957
+     (diffuse). (Default: ``receiver``)
  * - facets
    - |bool|
    - Draw the facet edges of the meshes over the image (the seed's facet view). (Default: false)
@@ -56,10 +81,28 @@ emitters); the diffuse lobe's sampled direction is traced once more, only to cou
 meets (environment included) with its MIS weight, and weights the indirect ``vertex_LinInd``;
 emitters met by the followed (glossy) rays get their MIS weight too, as Mitsuba's ``path`` does.
 
-What it does not do: light that reaches a diffuse surface through or off a specular object
-(caustics, the bright spot under a glass sphere, light through a window pane) is missing, because
-the radiosity pass treats every surface as diffuse and specular ones as black; shadows of glass
-objects are therefore fully dark. Participating media are ignored.
+With ``gather=N`` (the final gather of Piwowar & Malgouyres 2009, after Wallace, Cohen &
+Greenberg's two-pass method), the radiosity is looked up one bounce further from the camera: at
+a camera-visible diffuse hit, ``N`` directions are sampled from the diffuse lobe (weight ``f cos
+/ pdf``), each traced; at its hit the outgoing diffuse radiance of the solution (``vertex_Lin``
+x the hit's diffuse lobe, one ``bsdf.sample`` with the diffuse context). The gather replaces the
+receiver's ``vertex_LinInd``: with ``direct=render`` the emission met (the environment on a
+miss) is added, MIS-weighted against the emitter sample as the single diffuse-lobe ray does
+without a gather, so direct light is counted once; with ``direct=radiosity`` the direct part
+stays the solution's (``vertex_Lin - vertex_LinInd`` at the receiver) and the gather gives the
+indirect light only (gathering the emission too, by BSDF sampling alone, measured 0.50 and 0.14
+relMSE at 16 spp, gather 1 and 4, on a 48x48 Cornell box against 1.5e-3 without a gather: small
+lights are found by chance). Either way the solution must have ``vertex_LinInd``. A ray shorter
+than ``gather_min_distance`` takes the receiver's own ``vertex_LinInd`` (the emission met
+still counted with ``direct=render``). Hits after a glossy bounce keep the plain lookup.
+
+Light that reaches a diffuse surface through or off a specular object (caustics, the bright spot
+under a glass sphere, light through a window pane) comes from the solution: the solve shoots it
+from the emitters as photons (``discrad solve --specular on``, the default;
+``mitsuba_discrad/solve/caustics.py``) into ``vertex_Lin`` and, for ``direct=render``, into
+``vertex_LinInd`` too (emitter sampling cannot find it); it is as sharp as the voxels. Solved
+with ``--specular off``, specular surfaces are black to the radiosity and the shadows of glass
+objects fully dark. Participating media are ignored.
 """
 
 from __future__ import annotations
@@ -124,6 +167,44 @@ def sampled_emission(scene, si, bs, active):
     return dr.select(active, mis_weight(bs.pdf, em_pdf) * ds.emitter.eval(si_next, active), 0.0)
 
 
+@dr.syntax
+def final_gather(scene, sampler, si, bsdf, contexts, Lin_own, n: int, min_distance: float,
+                 emission: bool, glossy: str, active):
+    """The mean over ``n`` diffuse-lobe rays of ``f cos / pdf x`` the radiance each one meets:
+    the radiosity's outgoing diffuse radiance at its hit (``vertex_Lin`` x the hit's diffuse
+    lobe), plus, with ``emission``, the emission met (the environment on a miss), MIS-weighted
+    against emitter sampling; the receiver's own indirect incident radiance ``Lin_own`` for a
+    hit nearer than ``min_distance``; with ``glossy == "receiver"``, ``Lin_own`` x the hit's
+    traced lobes' albedo.  Without ``emission`` it is the indirect light only."""
+    ctx_diffuse, ctx_traced = contexts
+    G = mi.Spectrum(0.0)
+    k = mi.UInt32(0)
+    active = mi.Bool(active)
+    while dr.hint(active, max_iterations=-1, label="discrad final gather"):
+        bs, w = bsdf.sample(ctx_diffuse, si, sampler.next_1d(), sampler.next_2d(), active)
+        on = active & (bs.pdf > 0)
+        ray_g = si.spawn_ray(si.to_world(bs.wo))
+        si_g = scene.ray_intersect(ray_g, on)
+        far = on & si_g.is_valid() & (si_g.t >= min_distance)
+        short = on & si_g.is_valid() & ~far
+        Le = mi.Spectrum(0.0)
+        if emission:
+            ds = mi.DirectionSample3f(scene, si=si_g, ref=si)
+            em_pdf = scene.pdf_emitter_direction(si, ds, on)
+            Le = mis_weight(bs.pdf, em_pdf) * ds.emitter.eval(si_g, on)
+        bsdf_g = si_g.bsdf(ray_g)
+        bs_h, w_h = bsdf_g.sample(ctx_diffuse, si_g, sampler.next_1d(), sampler.next_2d(), far)
+        Lo = dr.select(far & (bs_h.pdf > 0), w_h * incident(si_g, ray_g, far), 0.0)
+        if glossy == "receiver":
+            bs_t, w_t = bsdf_g.sample(ctx_traced, si_g, sampler.next_1d(), sampler.next_2d(),
+                                      far)
+            Lo += dr.select(far & (bs_t.pdf > 0), w_t * Lin_own, 0.0)
+        G += dr.select(on, w * (dr.select(short, Lin_own, Lo) + Le), 0.0)
+        k += 1
+        active &= k < n
+    return G / n
+
+
 class DiscradIntegrator(SolutionIntegrator):
     """Hybrid radiosity + ray tracing (see the module docstring)."""
 
@@ -131,6 +212,12 @@ class DiscradIntegrator(SolutionIntegrator):
         super().__init__(props)
         self.max_depth = self.params["max_depth"]
         self.glossy = self.params["glossy"]
+
+    def gather_at(self, scene, sampler, si, bsdf, contexts, Lin_own, active):
+        """:func:`final_gather` with this integrator's settings."""
+        return final_gather(scene, sampler, si, bsdf, contexts, Lin_own, self.gather,
+                            float(self.gather_min_distance or 0.0), self.direct == "render",
+                            self.gather_glossy, active)
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
         self.bind(scene)
@@ -153,6 +240,7 @@ class DiscradIntegrator(SolutionIntegrator):
         active = mi.Bool(active)
         valid = mi.Bool(True)
         facet = mi.Bool(False)
+        prev_delta = mi.Bool(True)  # camera ray, or delta bounces only: the gather's hits
         while dr.hint(active, max_iterations=-1, label="discrad"):
             si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
             show_emitter = (depth > 0) | (not self.hide_emitters)
@@ -165,11 +253,21 @@ class DiscradIntegrator(SolutionIntegrator):
             # diffuse part: the radiosity's incident radiance, weighted by the diffuse lobe
             bs_d, w_d = bsdf.sample(ctx_diffuse, si, sampler.next_1d(), sampler.next_2d(), hit)
             Lin = incident(si, ray, hit)
-            L += dr.select(hit & (bs_d.pdf > 0), beta * w_d * Lin, 0.0)
+            on_d = hit & (bs_d.pdf > 0)
+            if self.gather > 0:  # final gather of the indirect light at camera-visible hits
+                at = on_d & prev_delta
+                Lin_ind = incident(si, ray, at, indirect=True)
+                G = self.gather_at(scene, sampler, si, bsdf, (ctx_diffuse, ctx_traced), Lin_ind,
+                                   at)
+                L += dr.select(at, beta * (w_d * (Lin - Lin_ind) + G),
+                               dr.select(on_d, beta * w_d * Lin, 0.0))
+            else:
+                L += dr.select(on_d, beta * w_d * Lin, 0.0)
             # specular (and glossy) part: sampled and followed
             bs, w = bsdf.sample(ctx_traced, si, sampler.next_1d(), sampler.next_2d(), hit)
             beta *= w
             ray = si.spawn_ray(si.to_world(bs.wo))
+            prev_delta &= mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
             depth += 1
             # Russian roulette after a few bounces, as Mitsuba's path tracer
             q = dr.minimum(dr.max(beta), 0.95)
@@ -197,6 +295,7 @@ class DiscradIntegrator(SolutionIntegrator):
         prev_si = dr.zeros(mi.SurfaceInteraction3f)
         prev_pdf = mi.Float(1.0)
         prev_delta = mi.Bool(True)
+        chain_delta = mi.Bool(True)  # camera ray, or delta bounces only: the gather's hits
         while dr.hint(active, max_iterations=-1, label="discrad (direct=render)"):
             si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
             show_emitter = (depth > 0) | (not self.hide_emitters)
@@ -211,8 +310,15 @@ class DiscradIntegrator(SolutionIntegrator):
             # diffuse part: the solution's indirect light + the emitter its direction meets
             bs_d, w_d = bsdf.sample(ctx_diffuse, si, sampler.next_1d(), sampler.next_2d(), hit)
             on_d = hit & (bs_d.pdf > 0)
-            Lin = incident(si, ray, on_d, indirect=True) + sampled_emission(scene, si, bs_d, on_d)
-            L += dr.select(on_d, beta * w_d * Lin, 0.0)
+            Lin_ind = incident(si, ray, on_d, indirect=True)
+            at = on_d & chain_delta & (self.gather > 0)  # the final gather's hits
+            Lin = Lin_ind + sampled_emission(scene, si, bs_d, on_d & ~at)
+            if self.gather > 0:
+                G = self.gather_at(scene, sampler, si, bsdf, (ctx_diffuse, ctx_traced), Lin_ind,
+                                   at)
+                L += dr.select(at, beta * G, dr.select(on_d, beta * w_d * Lin, 0.0))
+            else:
+                L += dr.select(on_d, beta * w_d * Lin, 0.0)
             # specular (and glossy) part: sampled and followed
             bs, w = bsdf.sample(ctx_traced, si, sampler.next_1d(), sampler.next_2d(), hit)
             beta *= w
@@ -220,6 +326,7 @@ class DiscradIntegrator(SolutionIntegrator):
             prev_si = si
             prev_pdf = bs.pdf
             prev_delta = mi.has_flag(bs.sampled_type, mi.BSDFFlags.Delta)
+            chain_delta &= prev_delta
             depth += 1
             q = dr.minimum(dr.max(beta), 0.95)
             rr = (depth >= 5) & (sampler.next_1d() >= q)
@@ -231,7 +338,9 @@ class DiscradIntegrator(SolutionIntegrator):
 
     def to_string(self):
         return (f"DiscradIntegrator[solution={self.solution!r}, max_depth={self.max_depth}, "
-                f"glossy={self.glossy!r}, direct={self.direct!r}, facets={self.facets}]")
+                f"glossy={self.glossy!r}, direct={self.direct!r}, gather={self.gather}, "
+                f"gather_min_distance={self.gather_min_distance}, "
+                f"gather_glossy={self.gather_glossy!r}, facets={self.facets}]")
 
 
 mi.register_integrator("discrad", lambda props: DiscradIntegrator(props))

@@ -27,9 +27,12 @@ SLOW = {
     "test_plastic.py::test_plastic_cornell_box_matches_path_tracer": 3.3,
     "test_integrators.py::test_mirror_sphere_shows_reflections": 2.2,
     "test_robustness.py::test_scene_solves_and_renders": 4.0,  # each: two CLI processes
+    "test_caustics.py::test_window_pane_transmits_the_sun": 6.2,
+    "test_caustics.py::test_specular_cornell_box_brightness": 30.0,  # cold reference: +60 s
     "test_bundled_scenes.py::test_new_scene_like_path_low_res": 3.8,  # each of the five
     "test_denoise.py::test_denoising_lowers_the_error_of_a_noisy_path_image": 3.2,
     "test_denoise.py::test_render_denoise_writes_the_denoised_image": 2.3,
+    "test_gather.py::test_cornell_box_gather_brightness_like_path": 3.5,
 }
 
 

@@ -143,8 +143,9 @@ MEDIUM = ('<medium type="homogeneous" id="fog"><rgb name="albedo" value="0.8"/>'
 #: name -> case.  Measured hybrid / path brightness (hybrid 4 spp, path 256 spp, 32x32; the
 #: one-pixel meters 4096 / 65536 spp both: the irradiance meter's primary rays meet the small
 #: lamp by chance, 4096 spp still vary by 30% with the seed): diffuse 0.997, twosided 0.995,
-#: plastic 0.992, roughplastic 0.993, conductor 0.991, roughconductor 1.003, dielectric 0.929,
-#: roughdielectric 0.927, thindielectric 0.877 (opaque to the radiosity: dark shadow),
+#: plastic 0.992, roughplastic 0.993, conductor 0.993, roughconductor 1.003, dielectric 0.988,
+#: thindielectric 0.965 (both 0.929 / 0.877 before the specular links and caustic photons),
+#: roughdielectric 0.928 (opaque to the radiosity: dark shadow),
 #: blendbsdf 1.001, mask 0.986, bumpmap 0.997, normalmap 1.009, principled 1.015,
 #: principledthin 0.997, pplastic 1.024 (the three through their diffuse stand-in), hair 0.988,
 #: null 0.860 (its shadow in the direct light), textured floor 0.977; obj 0.991, ply 0.997,
@@ -159,9 +160,9 @@ CASES = {
     "roughplastic": Case(_bsdf('<bsdf type="roughplastic"/>'), tol=0.03),
     "conductor": Case(_bsdf('<bsdf type="conductor"/>'), tol=0.03),
     "roughconductor": Case(_bsdf('<bsdf type="roughconductor"/>'), tol=0.03),
-    "dielectric": Case(_bsdf('<bsdf type="dielectric"/>'), "warn", OPAQUE, tol=0.1),
+    "dielectric": Case(_bsdf('<bsdf type="dielectric"/>'), tol=0.03),
     "roughdielectric": Case(_bsdf('<bsdf type="roughdielectric"/>'), "warn", OPAQUE, tol=0.1),
-    "thindielectric": Case(_bsdf('<bsdf type="thindielectric"/>'), "warn", OPAQUE, tol=0.15),
+    "thindielectric": Case(_bsdf('<bsdf type="thindielectric"/>'), tol=0.07),
     "blendbsdf": Case(_bsdf(f'<bsdf type="blendbsdf"><float name="weight" value="0.4"/>'
                             f'{DIFFUSE}<bsdf type="conductor"/></bsdf>'), tol=0.03),
     "mask": Case(_bsdf(f'<bsdf type="mask"><float name="opacity" value="0.5"/>{DIFFUSE}</bsdf>'),

@@ -12,6 +12,7 @@ from ..display.meshes import MESH_MODES, MeshParams
 from ..display.point_radiance import MODES as TRANSFER_MODES
 from ..display.subdivide import CRITERIA
 from ..render.images import INTEGRATORS
+from ..solve.caustics import SPECULAR_MODES
 from ..solve.direct import DIRECT_MODES
 from ..solve.pipeline import DEFAULT_SPHERE_RADIUS, Params
 from ..solve.sweeps import SOLVERS
@@ -83,6 +84,14 @@ def solve_options(f):
                      "projector, directional lights and a sky's sun need shoot)."),
         click.option("--direct-samples", type=int, default=Params.direct_samples,
                      show_default=True, help="Emitter samples per element (--direct shoot)."),
+        click.option("--specular", type=click.Choice(SPECULAR_MODES), default=Params.specular,
+                     show_default=True, help="Light through or off mirrors, glass and null "
+                     "surfaces onto diffuse ones, shot from the emitters as photons and added "
+                     "to the direct light (caustics); off: those surfaces are black and opaque "
+                     "to the radiosity."),
+        click.option("--photons", type=int, default=Params.photons, show_default=True,
+                     help="Photons shot with --specular on (0: auto, 64 per element within "
+                     "2^18..2^23)."),
         click.option("--footprint", type=float, default=Params.footprint, show_default=True,
                      help="Receiver footprint (voxel sizes): each element's gathered indirect "
                      "light is averaged over a disc of its own plane (less voxel-sized "
@@ -138,11 +147,12 @@ def make_mesh_params(opts: dict) -> MeshParams:
 
 
 def make_params(method, solver, resolution, voxel_size, sphere_radius, nodes, direct,
-                direct_samples, footprint, tol, max_iterations, max_memory) -> Params:
+                direct_samples, footprint, tol, max_iterations, max_memory,
+                specular=Params.specular, photons=Params.photons) -> Params:
     """The solve options as :class:`~mitsuba_discrad.solve.pipeline.Params` (``max_memory``
     given in GiB)."""
     return Params(method=method, solver=solver, resolution=resolution, voxel_size=voxel_size,
                   sphere_radius=sphere_radius, nodes=nodes, direct=direct,
                   direct_samples=direct_samples, footprint=footprint, tol=tol,
                   max_iterations=max_iterations,
-                  max_memory=int(max_memory * 2**30))
+                  max_memory=int(max_memory * 2**30), specular=specular, photons=photons)

@@ -26,28 +26,51 @@ from .options import SOLUTION_INTEGRATORS, json_option, parse_defines, scene_par
 @click.option("--direct", type=click.Choice(DIRECT_LIGHT), default=DIRECT_LIGHT[0],
               show_default=True, help="Hybrid: direct light from the radiosity, or rendered per "
               "pixel (emitter sampling + MIS; the radiosity gives the indirect light).")
+@click.option("--gather", type=int, default=0, show_default=True, help="Hybrid: final-gather "
+              "rays per camera-visible diffuse point (0: none; the radiosity is then looked up "
+              "where they land; rays shorter than a voxel take the point's own radiance).")
 @click.option("--denoise", is_flag=True, help="Denoise the still with Intel Open Image Denoise "
               "(pyoidn), guided by albedo and normal AOVs of the rendered scene.")
+@click.option("--time", "time_budget", type=float, default=None, metavar="S",
+              help="Spend about S seconds on the image (solution loading, probe renders, the "
+              "render and, with --denoise, AOVs and denoising): the spp is chosen from a timed "
+              "probe render; not with --spp.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--bmp", is_flag=True, help="Also write OUT.bmp (the seed's format).")
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False),
               help="OUT.exr (linear); OUT.png (tone-mapped) is written beside it.")
 @scene_params
 @json_option
-def render(scene, sol_dir, integrator, spp, res, facets, max_depth, direct, denoise, seed, bmp,
-           out, defines, as_json):
+@click.pass_context
+def render(ctx, scene, sol_dir, integrator, spp, res, facets, max_depth, direct, gather, denoise,
+           time_budget, seed, bmp, out, defines, as_json):
     """Render SCENE with a solution: the hybrid (default) or the preview."""
     from ..render import images as R
     from ..scene.model import load_scene
 
     if spp < 1:
         raise UserError(f"--spp must be >= 1, got {spp}")
+    if gather < 0:
+        raise UserError(f"--gather must be >= 0, got {gather}")
+    if gather and integrator != "discrad":
+        raise UserError(f"--gather needs --integrator discrad, got {integrator}")
+    if time_budget is not None:
+        if not time_budget > 0 or time_budget == float("inf"):
+            raise UserError(f"--time must be a number of seconds > 0, got {time_budget}")
+        if ctx.get_parameter_source("spp") == click.core.ParameterSource.COMMANDLINE:
+            raise UserError("--time chooses the spp itself: give --time or --spp, not both")
     t0 = time.perf_counter()
     model = load_scene(scene, **parse_defines(defines))
     load = time.perf_counter() - t0
+    hybrid = integrator == "discrad"
     r = R.render_solution(model, sol_dir, integrator, spp, R.parse_res(res), facets, seed,
-                          max_depth, direct if integrator == "discrad" else None)
+                          max_depth, direct if hybrid else None, gather if hybrid else None,
+                          time_budget=None if time_budget is None else time_budget - load,
+                          extra_cost=_denoise_cost if denoise else None)
+    spp = r["spp"]
     seconds = {"load": load + r["seconds"]["load"], "render": r["seconds"]["render"]}
+    if "probe" in r["seconds"]:
+        seconds["probe"] = r["seconds"]["probe"]
     if denoise:
         from ..render.denoise import denoise_still
 
@@ -57,8 +80,12 @@ def render(scene, sol_dir, integrator, spp, res, facets, max_depth, direct, deno
         seconds.update(d["seconds"])
     files = R.write_images(r["image"], out, bmp)
     info = {"integrator": integrator, "spp": spp, "resolution": r["resolution"],
+            "direct": direct if hybrid else None, "gather": gather if hybrid else None,
             "denoised": denoise, "seconds": seconds,
             "mean": r["image"].reshape(-1, 3).mean(0).tolist(), "files": files}
+    if time_budget is not None:
+        info["time_budget"] = {"seconds": time_budget, "spent": time.perf_counter() - t0,
+                               "seconds_per_spp": r["budget"]["seconds_per_spp"]}
 
     def human(o):
         dn = (f" + AOVs {o['seconds']['aovs']:.2f}s + denoise {o['seconds']['denoise']:.2f}s"
@@ -67,6 +94,18 @@ def render(scene, sol_dir, integrator, spp, res, facets, max_depth, direct, deno
                    f"render {o['seconds']['render']:.2f}s{dn} -> {o['files']['exr']}")
 
     emit(info, as_json, human)
+
+
+def _denoise_cost(scene, sensor_at) -> tuple:
+    """``--time --denoise``: (AOV seconds per spp, denoiser seconds) from a timed probe."""
+    from ..render.denoise import aov_images, denoise
+    from ..render.images import PROBE_SPP
+
+    aov_images(scene, sensor_at(1, 1), 1, 1)  # compiles
+    albedo, normal, t_aov = aov_images(scene, sensor_at(PROBE_SPP, 2), PROBE_SPP, 2)
+    t0 = time.perf_counter()
+    denoise(albedo, albedo, normal)
+    return t_aov / PROBE_SPP, time.perf_counter() - t0
 
 
 @click.command("flythrough")

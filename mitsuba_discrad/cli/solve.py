@@ -61,6 +61,10 @@ def solve(scene, out_dir, defines, as_json, quiet, **opts):
     def human(o):
         click.echo(f"{o['method']}/{o['solver']}: {o['elements']} elements, {o['directions']} "
                    f"directions, {o['iterations']} sweeps, residual {o['residual']:.2e}", err=True)
+        if o.get("caustics"):
+            c = o["caustics"]
+            click.echo(f"caustics: {c['photons']} photons, {c['deposited']} deposited through "
+                       f"or off specular surfaces", err=True)
         for s in o["shapes"]:
             r = ", ".join(f"{x:.5f}" for x in s["mean_radiance"])
             click.echo(f"  {s['id']:20s} mean radiance ({r})")

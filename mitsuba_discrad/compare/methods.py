@@ -14,7 +14,9 @@ Methods (``spec["method"]``):
   but ``method``: the transport is ``spec["transport"]``) and the display meshes (any field of
   :class:`~mitsuba_discrad.display.meshes.MeshParams`, :data:`MESH_KEYS`), bound in memory (a
   :class:`~mitsuba_discrad.solution.format.Solution`: no file is written), then the hybrid
-  ``discrad`` integrator at ``spp``; ``seconds`` has ``solve`` (the pipeline's total),
+  ``discrad`` integrator at ``spp`` (the render keys, :data:`RENDER_KEYS`: ``spp``,
+  ``max_depth``, ``render_direct``: the integrator's ``direct``, radiosity or render, as the
+  spec's ``direct`` is the solve's; ``gather``); ``seconds`` has ``solve`` (the pipeline's total),
   ``meshes`` (display meshes and the in-memory solution), ``render`` (scene substitution
   included) and ``total`` (their sum: everything from the loaded scene to the image);
 * ``path``: Mitsuba's ``path`` (unbounded depth) at ``spp``;
@@ -60,6 +62,8 @@ METHODS = ("discrad", "path", "bake", "ptracer", "path-oidn")
 SOLVE_KEYS = tuple(f.name for f in dataclasses.fields(Params))
 #: the display-mesh parameters a discrad spec may set (every field of MeshParams)
 MESH_KEYS = tuple(f.name for f in dataclasses.fields(MeshParams))
+#: the hybrid render's keys of a discrad spec (``render_direct``: the integrator's ``direct``)
+RENDER_KEYS = ("spp", "max_depth", "render_direct", "gather")
 
 _WARM: set = set()
 _SCENES: dict = {}
@@ -112,7 +116,8 @@ def render_discrad(model, solution, spec: dict, res, seed: int = 0) -> tuple:
     from ..render.images import render_solution
 
     r = render_solution(model, solution, "discrad", int(spec.get("spp", 64)), tuple(res),
-                        seed=seed, max_depth=spec.get("max_depth"))
+                        seed=seed, max_depth=spec.get("max_depth"),
+                        direct=spec.get("render_direct"), gather=spec.get("gather"))
     return r["image"], r["seconds"]["load"] + r["seconds"]["render"]
 
 

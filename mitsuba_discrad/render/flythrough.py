@@ -152,12 +152,14 @@ def camera_scale(to_world) -> np.ndarray:
 def render_orbit(scene_model, sol_dir, out_dir, frames: int = 30, kind: str = "discrad",
                  spp: int = 4, res=None, axis: str = "up", distance: float | None = None,
                  seed: int = 0, exr: bool = False, facets: bool = False,
-                 progress=None) -> dict:
+                 progress=None, direct: str | None = None, gather: int | None = None) -> dict:
     """Render an orbit of ``frames`` frames from one solution; writes ``frame_000.png``, ...
 
     The solution is bound once (:func:`.binding.substitute`); each frame only builds a sensor
     and renders, so the per-frame time is the render alone (the first frame also pays the
     kernel's JIT compilation).  ``progress(i, seconds)`` is called after each frame.
+    ``direct`` and ``gather``: the hybrid's (:func:`.images.render_solution`), None: its
+    defaults.
 
     Returns the ``discrad flythrough --json`` object: frames, resolution, spp, integrator,
     ``seconds_per_frame`` (list), ``mean_seconds_per_frame``, the same without the first frame,
@@ -166,7 +168,14 @@ def render_orbit(scene_model, sol_dir, out_dir, frames: int = 30, kind: str = "d
     from PIL import Image
 
     from ..solution.binding import substitute
-    from .images import integrator_dict, render_image, tonemap, write_images
+    from .images import (
+        check_indirect,
+        gather_cutoff,
+        integrator_dict,
+        render_image,
+        tonemap,
+        write_images,
+    )
 
     if spp < 1:
         raise ParameterError("spp", spp, f"must be >= 1, got {spp}")
@@ -179,9 +188,18 @@ def render_orbit(scene_model, sol_dir, out_dir, frames: int = 30, kind: str = "d
     poses = orbit_poses(to_world, centre, frames, axis, distance)
     scale = camera_scale(to_world)
     t0 = time.perf_counter()
+    hybrid = kind == "discrad"
+    integ = integrator_dict(kind, facets, direct=direct if hybrid else None,
+                            gather=gather if hybrid else None)
+    if hybrid and (direct == "render" or gather):
+        from ..solution.format import as_solution
+
+        sol_dir = as_solution(sol_dir, scene=scene_model)
+        check_indirect(sol_dir, "direct" if direct == "render" else "gather")
+        if gather:
+            integ["gather_min_distance"] = gather_cutoff(sol_dir)
     scene = substitute(scene_model, sol_dir)
     load = time.perf_counter() - t0
-    integ = integrator_dict(kind, facets)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seconds, files, means = [], [], []

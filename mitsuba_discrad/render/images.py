@@ -18,6 +18,42 @@ INTEGRATORS = {"discrad": "discrad", "preview": "discrad_preview", "path": "path
 #: The hybrid's ``direct`` parameter: the direct light from the radiosity (``vertex_Lin``), or
 #: rendered per pixel by emitter sampling + MIS, the radiosity giving the indirect light only.
 DIRECT_LIGHT = ("radiosity", "render")
+#: The hybrid's short-gather-ray rule: a final-gather ray shorter than this many voxels of the
+#: solution (``c`` in ``t < c h``) takes the receiver's own incident radiance instead of the
+#: radiosity where it lands (contacts and corners, where the solution is only voxel-accurate).
+#: 0: the rule is off by default, by measurement (benchmarks/render_modes.py, 256x256, gather 4,
+#: 64 spp, default solve): c = 0, 0.5, 1, 2 gave contact-pixel relMSE 5.1e-4, 5.8e-4, 6.8e-4,
+#: 8.8e-4 on the Cornell box (direct=render; radiosity 6.4e-4 ... 1.1e-3) and 1.07e-2 ... 1.15e-2
+#: on the room, the overall and blurred relMSE rising with c too: the hit's radiosity is better
+#: than the receiver's own voxel-scale value even for short rays.
+GATHER_MIN_VOXELS = 0.0
+#: What a final-gather ray that lands on a glossy or specular surface looks up (the ``discrad``
+#: integrator's ``gather_glossy``; the first is the default).
+GATHER_GLOSSY = ("receiver", "diffuse")
+
+
+def voxel_size(solution) -> float:
+    """The voxel size ``h`` of a solution (a :class:`~mitsuba_discrad.solution.format.Solution`
+    or a solution directory): its manifest's ``statistics.voxel_size``, else the elements'
+    grid ``h``."""
+    from ..solution.format import Solution, read_manifest
+
+    if isinstance(solution, Solution):
+        manifest = solution.manifest
+    else:
+        manifest = read_manifest(solution, check_files=False)
+    h = manifest.get("statistics", {}).get("voxel_size")
+    if h is None and isinstance(solution, Solution):
+        h = float(np.max(solution.element_arrays()["h"]))
+    if h is None:
+        raise DiscradError("the solution does not record its voxel size (statistics."
+                           "voxel_size): solve again")
+    return float(h)
+
+
+def gather_cutoff(solution, c: float = GATHER_MIN_VOXELS) -> float:
+    """``c h``: the length under which a final-gather ray takes the receiver's own radiance."""
+    return float(c) * voxel_size(solution)
 
 
 def parse_res(res: str | None):
@@ -142,9 +178,14 @@ def _film_dict(film, res) -> dict:
 
 
 def integrator_dict(kind: str, facets: bool = False, max_depth: int | None = None,
-                    direct: str | None = None) -> dict:
+                    direct: str | None = None, gather: int | None = None,
+                    gather_min_distance: float | None = None,
+                    gather_glossy: str | None = None) -> dict:
     """The ``load_dict`` dictionary of integrator ``kind``; ``direct`` (one of
-    :data:`DIRECT_LIGHT`, None: the plugin's default) is the hybrid's and ignored otherwise."""
+    :data:`DIRECT_LIGHT`), ``gather`` (final-gather rays per camera-visible diffuse hit, 0:
+    none), ``gather_min_distance`` (world units) and ``gather_glossy`` (one of
+    :data:`GATHER_GLOSSY`) are the hybrid's (None: the plugin's default) and ignored otherwise.
+    """
     if kind not in INTEGRATORS:
         raise ParameterError("kind", kind, f"{kind!r} is not allowed; allowed: "
                              f"{', '.join(INTEGRATORS)}")
@@ -160,6 +201,28 @@ def integrator_dict(kind: str, facets: bool = False, max_depth: int | None = Non
             raise ParameterError("direct", direct, f"{direct!r} is not allowed; allowed: "
                                  f"{', '.join(DIRECT_LIGHT)}")
         d["direct"] = direct
+    if kind == "discrad":
+        d.update(_gather_props(gather, gather_min_distance, gather_glossy))
+    return d
+
+
+def _gather_props(gather, min_distance, glossy) -> dict:
+    """The hybrid's checked final-gather properties (the ones given)."""
+    d = {}
+    if gather is not None:
+        if isinstance(gather, bool) or not isinstance(gather, (int, np.integer)) or gather < 0:
+            raise ParameterError("gather", gather, f"must be an integer >= 0, got {gather!r}")
+        d["gather"] = int(gather)
+    if min_distance is not None:
+        if not np.isfinite(min_distance) or min_distance < 0:
+            raise ParameterError("gather_min_distance", min_distance,
+                                 f"must be a finite length >= 0, got {min_distance!r}")
+        d["gather_min_distance"] = float(min_distance)
+    if glossy is not None:
+        if glossy not in GATHER_GLOSSY:
+            raise ParameterError("gather_glossy", glossy, f"{glossy!r} is not allowed; allowed: "
+                                 f"{', '.join(GATHER_GLOSSY)}")
+        d["gather_glossy"] = glossy
     return d
 
 
@@ -189,17 +252,27 @@ def as_rgb(img: np.ndarray) -> np.ndarray:
 
 def render_solution(scene_model, solution, kind: str = "discrad", spp: int = 16, res=None,
                     facets: bool = False, seed: int = 0, max_depth: int | None = None,
-                    direct: str | None = None) -> dict:
+                    direct: str | None = None, gather: int | None = None,
+                    gather_min_distance: float | None = None,
+                    gather_glossy: str | None = None, time_budget: float | None = None,
+                    extra_cost=None) -> dict:
     """Render a solved scene: substitute the solution's meshes, then render.
 
     ``solution`` is a :class:`~mitsuba_discrad.solution.format.Solution` (in memory: nothing is
     read or written) or a solution directory.  ``direct``: the hybrid's (:data:`DIRECT_LIGHT`);
-    ``render`` needs a solution with the indirect incident radiance (written since it exists).
+    ``render`` needs a solution with the indirect incident radiance (written since it exists),
+    and so does a gather.  ``gather``: the hybrid's final gather (rays per camera-visible
+    diffuse hit; 0 or None: none); its short-ray length ``gather_min_distance`` defaults to
+    :data:`GATHER_MIN_VOXELS` voxels of the solution (:func:`gather_cutoff`; 0 turns the
+    rule off); ``gather_glossy``: see :data:`GATHER_GLOSSY`.  ``time_budget`` (seconds, from
+    the call to the image): ``spp`` is ignored and chosen by :func:`fit_budget` (``extra_cost``:
+    its callable for what follows the render, e.g. denoising); the result then has ``budget``.
 
     Raises
     ------
     ParameterError
-        ``direct="render"`` with a solution written before it (no ``Lin_ind``).
+        ``direct="render"`` or ``gather`` with a solution written before it (no ``Lin_ind``),
+        or a bad ``gather``, ``gather_min_distance``, ``gather_glossy``.
 
     Returns ``{"image", "seconds": {"load", "render"}, "spp", "resolution", "scene"}``
     (``scene``: the substituted Mitsuba scene that was rendered).
@@ -208,25 +281,77 @@ def render_solution(scene_model, solution, kind: str = "discrad", spp: int = 16,
     from ..solution.format import as_solution
 
     t0 = time.perf_counter()
-    if kind == "discrad" and direct == "render":
+    if kind == "discrad" and (direct == "render" or gather):
         solution = as_solution(solution, scene=scene_model)
-        check_indirect(solution)
+        check_indirect(solution, "direct" if direct == "render" else "gather")
+    integ = integrator_dict(kind, facets, max_depth, direct, gather, gather_min_distance,
+                            gather_glossy)
+    if kind == "discrad" and gather and gather_min_distance is None:
+        integ["gather_min_distance"] = gather_cutoff(solution)
     scene = substitute(scene_model, solution)
-    sensor = make_sensor(scene_model.mi_scene, res, spp, seed)
     load = time.perf_counter() - t0
-    img, secs = render_image(scene, integrator_dict(kind, facets, max_depth, direct), sensor,
-                             spp, seed)
-    return {"image": img, "seconds": {"load": load, "render": secs}, "spp": spp,
-            "resolution": [img.shape[1], img.shape[0]], "scene": scene}
+    budget = None
+    if time_budget is not None:
+        budget = fit_budget(scene, integ, scene_model.mi_scene, res, seed,
+                            time_budget - load, extra_cost)
+        spp = budget["spp"]
+    sensor = make_sensor(scene_model.mi_scene, res, spp, seed)
+    img, secs = render_image(scene, integ, sensor, spp, seed)
+    out = {"image": img, "seconds": {"load": load, "render": secs}, "spp": spp,
+           "resolution": [img.shape[1], img.shape[0]], "scene": scene}
+    if budget is not None:
+        out["budget"] = budget
+        out["seconds"]["probe"] = budget["probe_seconds"]
+    return out
 
 
-def check_indirect(solution) -> None:
-    """Refuse ``direct="render"`` for a solution whose meshes lack the indirect incident
-    radiance (written before it existed)."""
+#: spp of the timed probe render of :func:`fit_budget` (after a 1-spp render that compiles)
+PROBE_SPP = 4
+
+
+def fit_budget(scene, integrator: dict, src_scene, res, seed: int, seconds: float,
+               extra_cost=None) -> dict:
+    """The spp that fills ``seconds`` (probes included) with renders of ``scene``.
+
+    A 1-spp render compiles the kernels (Dr.Jit keeps them for every spp), then a 1-spp and a
+    :data:`PROBE_SPP`-spp render are timed warm: the line through them gives the seconds per
+    spp and the launch overhead (``fixed``), and ``spp = (seconds - probes - fixed) /
+    per_spp``, at least 1 (a budget already spent gives 1).
+    ``extra_cost(scene, sensor_at)`` (``sensor_at(spp, seed)``: a sensor) may return the
+    ``(seconds per spp, fixed seconds)`` of what follows the render (AOVs and denoising).
+
+    Returns ``{"spp", "seconds", "probe_seconds", "seconds_per_spp", "fixed_seconds"}``.
+    """
+    t0 = time.perf_counter()
+
+    def sensor_at(spp, s):
+        return make_sensor(src_scene, res, spp, s)
+
+    render_image(scene, integrator, sensor_at(1, seed + 7919), 1, seed + 7919)
+    _, t1 = render_image(scene, integrator, sensor_at(1, seed + 7921), 1, seed + 7921)
+    _, t = render_image(scene, integrator, sensor_at(PROBE_SPP, seed + 7920), PROBE_SPP,
+                        seed + 7920)
+    # t(spp) = overhead + spp x per_spp, from the warm 1-spp and PROBE_SPP-spp renders (the
+    # slope kept within [1/4, 1] x t / PROBE_SPP against timing noise)
+    per_spp = min(max((t - t1) / (PROBE_SPP - 1), 0.25 * t / PROBE_SPP), t / PROBE_SPP)
+    fixed = max(t - PROBE_SPP * per_spp, 0.0)
+    if extra_cost is not None:
+        e_per, e_fixed = extra_cost(scene, sensor_at)
+        per_spp, fixed = per_spp + e_per, fixed + e_fixed
+    probe = time.perf_counter() - t0
+    spp = max(1, int((seconds - probe - fixed) / max(per_spp, 1e-9)))
+    return {"spp": spp, "seconds": seconds, "probe_seconds": probe, "seconds_per_spp": per_spp,
+            "fixed_seconds": fixed}
+
+
+def check_indirect(solution, param: str = "direct") -> None:
+    """Refuse ``direct="render"`` (``param="direct"``) or a final gather (``"gather"``) for a
+    solution whose meshes lack the indirect incident radiance (written before it existed)."""
     if any(m.Lin_ind is None for m in solution.meshes):
         where = f" in {solution.path}" if solution.path is not None else ""
-        raise ParameterError("direct", "render", template=(
-            f"{{direct}} render needs the indirect incident radiance per vertex, which the "
+        what = "{direct} render needs" if param == "direct" else "{gather} > 0 needs"
+        raise ParameterError(param, "render" if param == "direct" else "gather", template=(
+            f"{what} the indirect incident radiance per vertex, which the "
             f"solution{where} has not (written by an older mitsuba-discrad): solve again"))
 
 

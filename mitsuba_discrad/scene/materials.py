@@ -26,7 +26,12 @@ true ``uv`` of each hit.  A bump texture Mitsuba cannot differentiate (anything 
 Per Mitsuba BSDF, what the radiosity takes (``rho`` of its elements) and what the hybrid
 integrator traces (the rest of the BSDF is Mitsuba's own, sampled at the hit).  *Opaque*: light
 through the surface is lost to the radiosity (a dark shadow, no caustics), warned at import
-(:func:`see_through`); *stand-in*: Mitsuba cannot sample the BSDF's lobes apart
+(:func:`see_through`); *photons*: with the solve's ``specular="on"`` (the default) light through
+or off the surface reaches the diffuse elements (``delta`` and ``none`` classes: the emitters'
+light by photons, :mod:`..solve.caustics`; a ``conductor`` is a mirror for them, a
+``dielectric`` and a ``thindielectric`` refract and reflect with Mitsuba's Fresnel weights, a
+``null`` surface passes them; with ``specular="off"`` a delta surface is black and opaque as
+before); *stand-in*: Mitsuba cannot sample the BSDF's lobes apart
 (:func:`splits_lobes`), so the hybrid renders the shape with :func:`render_bsdf`, warned:
 
 ===================  ========  =======================================  ============================
@@ -36,11 +41,11 @@ BSDF                 class     radiosity (``rho``)                      traced b
 ``twosided``         nested's  the nested BSDF's rule, on both sides    the nested's
 ``plastic``          plastic   base scaled to the whole albedo          the specular coat
 ``roughplastic``     glossy    base scaled to the whole albedo          the glossy coat
-``conductor``        delta     nothing (black)                          the mirror reflection
+``conductor``        delta     nothing (black); photons: mirror         the mirror reflection
 ``roughconductor``   glossy    the whole albedo                         the glossy lobe
-``dielectric``       delta     nothing (black), opaque                  reflection/refraction
+``dielectric``       delta     nothing (black); photons: refract        reflection/refraction
 ``roughdielectric``  glossy    the whole albedo, opaque                 both glossy lobes
-``thindielectric``   delta     nothing (black), opaque                  reflection/transmission
+``thindielectric``   delta     nothing (black); photons: transmit       reflection/transmission
 ``blendbsdf``        by flags  diffuse part scaled to whole albedo      its delta/glossy parts
 ``mask``             by flags  the nested's, opaque (opacity ignored)   stand-in: blend of null and
                                                                         nested by the opacity
@@ -351,8 +356,9 @@ def approximations(sid: str, bsdf, material: str, two_sided: bool, rho: np.ndarr
     """Warn (once per shape) where the model approximates the BSDF, and return the BSDF the
     hybrid renders it with (:func:`render_bsdf`, None for its own).
 
-    Approximated: a see-through BSDF (glass, a mask's transparent part; :func:`see_through`) is
-    opaque to the radiosity; a BSDF whose lobes Mitsuba cannot sample apart
+    Approximated: a see-through BSDF with a glossy or diffuse lobe (rough glass, a mask's
+    transparent part; :func:`see_through`) is opaque to the radiosity (purely specular glass and
+    panes are not: their light reaches it by the specular links and the caustic photons); a BSDF whose lobes Mitsuba cannot sample apart
     (:func:`splits_lobes`) is rendered through a stand-in; a ``null`` surface
     that emits nothing is left out of the radiosity but still shadows the direct light.
     """
@@ -367,7 +373,9 @@ def approximations(sid: str, bsdf, material: str, two_sided: bool, rho: np.ndarr
     if material == "none":
         return None
     notes, proxy = [], None
-    if see_through(bsdf):
+    if see_through(bsdf) and material != "delta":
+        # a purely specular one (glass, a pane) passes its light on to the radiosity by the
+        # specular links and caustic photons (solve --specular on); a rough one does not
         notes.append("the radiosity treats it as opaque (the light through it is lost: its "
                      "shadow is dark, no caustics); the hybrid traces what the camera sees "
                      "through it")

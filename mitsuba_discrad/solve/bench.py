@@ -7,6 +7,10 @@ the sweeps) with its ratio to the sweeps' time, the median sweep, and updates pe
 is the slope of ``log(time)`` against ``log(elements x directions)`` (least squares), for each
 stage and for the whole solve.  The solves use the default direct light (shot by emitter
 sampling), as ``discrad solve`` does.
+
+The direct light is also timed against casting its rays alone (:func:`direct_vs_rays`): the
+same shadow and cosine rays, prepared in advance, cast by ``ray_test`` and
+``ray_intersect_preliminary`` (traversal only), both in the same process.
 """
 
 from __future__ import annotations
@@ -14,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..scene.model import load_scene
+from . import direct as _direct
+from . import direct_kernel as _kernel
 from .pipeline import Params, solve_scene
 
 STAGES = ("voxelise", "transport", "direct", "solve")  # "solve": the sweeps
@@ -38,7 +44,9 @@ def run(scene="cornell-box", ladder=DEFAULT_LADDER, method="lines", log=None) ->
                "nnz": r.transport.stats["nnz"], "iterations": r.solve.iterations,
                "transport_seconds": r.seconds["transport"], "sweep_seconds": sweep,
                "solve_seconds": r.seconds["solve"], "total_seconds": r.seconds["total"],
-               "updates_per_second": r.transport.pairs / sweep}
+               "updates_per_second": r.transport.pairs / sweep,
+               "direct_rays": direct_vs_rays(model, r.elements, r.params.direct_samples,
+                                             seed=r.params.seed)}
         rows.append(row)
         if log:
             log(row)
@@ -63,3 +71,104 @@ def run(scene="cornell-box", ladder=DEFAULT_LADDER, method="lines", log=None) ->
         "updates_per_second_at_100k_256": (min(r["updates_per_second"] for r in big)
                                            if big else None),
     }
+
+
+def direct_vs_rays(model, els, samples: int = _direct.DEFAULT_DIRECT_SAMPLES, *, seed: int = 0,
+                   first: int | None = None, repeats: int = 3) -> dict:
+    """The direct light of ``els`` (:func:`.direct.direct_incident`) against casting its rays
+    alone: the shadow and cosine rays of every pass it runs, prepared in advance and cast by
+    ``ray_test`` and ``ray_intersect`` (``cast``), or ``ray_test`` and
+    ``ray_intersect_preliminary`` (``traversal``: no surface interaction); best of
+    ``repeats``, alternating.  ``first``: the first pass's samples.
+
+    Returns
+    -------
+    dict
+        ``rays`` (count), ``direct_seconds``, ``cast_seconds``, ``traversal_seconds``,
+        ``ratio`` (direct / cast), ``traversal_ratio``, ``refined`` (share of the elements
+        given all samples).
+    """
+    import time
+
+    import drjit as dr
+    import mitsuba as mi
+
+    sc = model.mi_scene
+    args = _direct.incident_args(sc, els, [s.mi_shape for s in model.shapes])
+    passes = []
+
+    def direct():
+        passes.clear()
+        return _direct.direct_irradiance(sc, els.p, els.n, samples, seed=seed, first=first,
+                                         passes=passes, **args)
+
+    direct()  # compiles, if this process has not yet
+    if not sc.emitters() or not len(els):
+        return {"rays": 0, "direct_seconds": 0.0, "cast_seconds": 0.0,
+                "traversal_seconds": 0.0, "ratio": None, "traversal_ratio": None,
+                "refined": 0.0}
+    side = int(np.ceil(np.sqrt(samples)))
+    rays = _pass_rays(sc, els, side * side, seed, args, passes)
+
+    def cast(full):
+        fresh = [_upload(r) for r in rays]
+        dr.sync_thread()
+        t = time.perf_counter()
+        hits = [(sc.ray_test(s, coherent=False),
+                 sc.ray_intersect(c, ray_flags=mi.RayFlags.All, coherent=False) if full
+                 else sc.ray_intersect_preliminary(c, coherent=False)) for s, c in fresh]
+        dr.eval(hits)
+        dr.sync_thread()
+        return time.perf_counter() - t
+
+    t = {"direct": [], "cast": [], "traversal": []}
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        direct()
+        t["direct"].append(time.perf_counter() - t0)
+        t["cast"].append(cast(True))
+        t["traversal"].append(cast(False))
+    best = {k: min(v) for k, v in t.items()}
+    return {"rays": sum(2 * len(r[0][2]) for r in rays),
+            **{f"{k}_seconds": v for k, v in best.items()},
+            "ratio": best["direct"] / max(best["cast"], 1e-12),
+            "traversal_ratio": best["direct"] / max(best["traversal"], 1e-12),
+            "refined": float(len(passes[1][0]) / len(els)) if len(passes) > 1 else 0.0}
+
+
+def _pass_rays(sc, els, m, seed, args, passes) -> list:
+    """Each pass's shadow and cosine rays as numpy arrays ((o, d, maxt), (o, d, maxt))."""
+    import drjit as dr
+    import mitsuba as mi
+
+    ctx = _kernel.setup(sc, els.p, els.n, _direct.sample_pattern(m, seed), args["box"],
+                         args["own"], args["offset"])
+    out = []
+    for elems, j0, mp in passes:
+        i = dr.arange(mi.UInt32, len(elems) * mp)
+        row = i % mp + j0
+        e = dr.gather(mi.UInt32, mi.UInt32(np.asarray(elems, np.uint32)), i // mp)
+        U = [dr.gather(mi.Float, u, row) for u in ctx["U32"]]
+        it = _kernel._interactions(ctx, e, dr.gather(mi.Vector3d, ctx["U64"], row))
+        ds, _ = sc.sample_emitter_direction(it, mi.Point2f(U[0], U[1]), False)
+        shadow = it.spawn_ray_to(ds.p)
+        wo = mi.Frame3f(it.n).to_world(mi.warp.square_to_cosine_hemisphere(
+            mi.Point2f(U[2], U[3])))
+        cosine = it.spawn_ray(wo)
+        out.append(tuple((np.array(r.o), np.array(r.d), np.array(r.maxt))
+                         for r in (shadow, cosine)))
+    return out
+
+
+def _upload(pair):
+    """Fresh Dr.Jit rays from :func:`_pass_rays`' arrays (evaluated)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    rays = []
+    for o, d, maxt in pair:
+        r = mi.Ray3f(mi.Point3f(o), mi.Vector3f(d))
+        r.maxt = mi.Float(maxt)
+        rays.append(r)
+    dr.eval(rays)
+    return rays

@@ -35,9 +35,14 @@ import warnings
 import numpy as np
 
 from ..voxels.voxelize import Elements
+from .direct_kernel import _B, _LIT, _NB, _S, pass_sums, setup
 
 DIRECT_MODES = ("shoot", "discrete")
-DEFAULT_DIRECT_SAMPLES = 64
+DEFAULT_DIRECT_SAMPLES = 256
+#: The first pass's share of the samples (:func:`first_pass`).
+FIRST_SHARE = 4
+#: Samples per kernel launch: bounds the launch size only (no per-sample storage).
+BATCH_SAMPLES = 1 << 26
 
 
 def sample_pattern(m: int, seed: int = 0) -> np.ndarray:
@@ -60,10 +65,11 @@ def sample_pattern(m: int, seed: int = 0) -> np.ndarray:
 
 
 def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEFAULT_DIRECT_SAMPLES,
-                      *, seed: int = 0, batch: int = 1 << 22,
+                      *, seed: int = 0, batch: int = BATCH_SAMPLES,
                       offset: float = 1e-4, box: tuple[np.ndarray, np.ndarray] | None = None,
-                      own: tuple[np.ndarray, np.ndarray, float] | None = None
-                      ) -> np.ndarray:
+                      own: tuple[np.ndarray, np.ndarray, float] | None = None,
+                      first: int | None = None, cells: np.ndarray | None = None,
+                      passes: list | None = None) -> np.ndarray:
     """``(1/pi) integral Le cos V d omega`` at points ``p`` (k, 3) with normals ``n`` (k, 3).
 
     Parameters
@@ -85,117 +91,83 @@ def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEF
         within ``r``,
         shows that, and the point is left out of the mean (the inside of the room's lampshade
         read 20% dark).  An element with no point left keeps the mean over all.
+    first : int, optional
+        Samples of the first pass (the pattern's first ``first`` points, every element); only
+        the elements it finds partly lit (:func:`_refine`) get the other ``samples - first``
+        points.  Default :func:`first_pass`; ``first >= samples``: every element gets all.
+    cells : (k, 3) int, optional
+        Each point's voxel: the refined elements are then those whose voxel or a neighbouring
+        one (26-neighbourhood) holds an element the first pass found partly lit (a penumbra
+        is wider than what one element's first samples see: this catches its fringes).
+    batch : int
+        Samples per kernel launch (the kernel keeps no per-sample storage: this only bounds
+        the launch size).
+    passes : list, optional
+        Each pass's (element indices, first pattern row, rows) is appended to it.
 
     Returns
     -------
     (k, 3) float64
     """
     k = len(p)
-    out = np.zeros((k, 3))
-    if k == 0 or samples <= 0:
-        return out
-    if not mi_scene.emitters():
-        return out
+    if k == 0 or samples <= 0 or not mi_scene.emitters():
+        return np.zeros((k, 3))
     side = int(np.ceil(np.sqrt(samples)))
     m = side * side
-    U = sample_pattern(m, seed)
-    per_batch = max(1, batch // m)
-    for start in range(0, k, per_batch):
-        stop = min(k, start + per_batch)
-        q = stop - start
-        idx = np.repeat(np.arange(start, stop), m)
-        Uq = np.tile(U, (q, 1))
-        it = _interactions(p, n, idx, Uq, box, offset)
-        val, hits = _mis_estimate(mi_scene, it, Uq)
-        bad = _behind_own(mi_scene, it, hits, own, idx, val) if own is not None else None
-        out[start:stop] += _point_means(val, bad, q, m)
-    return out / np.pi
+    m0 = first_pass(m) if first is None else min(m, max(1, int(first)))
+    ctx = setup(mi_scene, p, n, sample_pattern(m, seed), box, own, offset)
+    passes = [] if passes is None else passes
+    passes.append((np.arange(k), 0, m0))
+    sums = pass_sums(ctx, *passes[-1], batch)
+    count = np.full(k, float(m0))
+    if m0 < m:
+        more = np.flatnonzero(_dilate(_refine(sums, m0), cells))
+        if len(more):
+            passes.append((more, m0, m - m0))
+            sums[more] += pass_sums(ctx, *passes[-1], batch)
+            count[more] = m
+    return _means(sums, count, own is not None) / np.pi
 
 
-def _points2(Uq: np.ndarray, cols):
-    import mitsuba as mi
-
-    return mi.Point2f(*(Uq[:, c].astype(np.float32) for c in cols))
-
-
-def _interactions(p, n, idx, Uq, box, offset: float):
-    """Shadow-ray origins of the samples ``idx`` (into ``p``): spread over the element's box
-    (projected on its plane) when given, lifted by ``offset`` along the normal."""
-    import drjit as dr
-    import mitsuba as mi
-
-    pp = p[idx]
-    if box is not None:
-        lo, hi = box[0][idx], box[1][idx]
-        x = lo + Uq[:, 4:7] * (hi - lo)
-        pp = x - np.einsum("ij,ij->i", x - pp, n[idx])[:, None] * n[idx]
-    pp = pp + offset * n[idx]
-    it = dr.zeros(mi.Interaction3f, len(idx))
-    it.p = mi.Point3f(*(pp[:, c].astype(np.float32) for c in range(3)))
-    it.n = mi.Normal3f(*(n[idx, c].astype(np.float32) for c in range(3)))
-    return it
+def first_pass(m: int) -> int:
+    """The default first pass for ``m`` samples: the largest power of two <= ``m / 4`` (the
+    Sobol' points are balanced at powers of two), all ``m`` below 64."""
+    return m if m < 16 * FIRST_SHARE else 1 << int(np.log2(m // FIRST_SHARE))
 
 
-def _mis_estimate(mi_scene, it, Uq):
-    """Emitter sampling and cosine sampling combined by the power heuristic: the estimate of
-    ``integral Le cos V d omega`` per sample (Color3f), and each strategy's (hit, ray direction)."""
-    import drjit as dr
-    import mitsuba as mi
-
-    frame = mi.Frame3f(it.n)
-    # strategy 1: emitter sampling with our own shadow ray, MIS against cosine sampling
-    ds, spec = mi_scene.sample_emitter_direction(it, _points2(Uq, (0, 1)), False)
-    shadow = it.spawn_ray_to(ds.p)
-    si1 = mi_scene.ray_intersect(shadow, ray_flags=mi.RayFlags.Minimal, coherent=False)
-    cos_e = dr.maximum(dr.dot(it.n, ds.d), 0.0)
-    pdf_c = cos_e / dr.pi
-    w_e = dr.select(ds.delta, 1.0, dr.square(ds.pdf) / (dr.square(ds.pdf) + dr.square(pdf_c)))
-    val = dr.select((ds.pdf > 0) & ~si1.is_valid(), spec * cos_e * w_e, 0.0)
-    # strategy 2: cosine-distributed directions that happen to meet an emitter
-    wo = frame.to_world(mi.warp.square_to_cosine_hemisphere(_points2(Uq, (2, 3))))
-    ray2 = it.spawn_ray(wo)
-    si = mi_scene.ray_intersect(ray2)
-    Le = si.emitter(mi_scene).eval(si)
-    pdf_e = mi_scene.pdf_emitter_direction(it, mi.DirectionSample3f(mi_scene, si, it))
-    pdf_c2 = dr.maximum(dr.dot(it.n, wo), 0.0) / dr.pi
-    w_c = dr.square(pdf_c2) / (dr.square(pdf_c2) + dr.square(pdf_e))
-    val += dr.select(pdf_c2 > 0, Le * dr.pi * w_c, 0.0)
-    return val, ((si1, shadow.d), (si, ray2.d))
+def _refine(sums: np.ndarray, m0: int) -> np.ndarray:
+    """Elements whose first pass (``m0`` samples) shows that visibility varies over them: some
+    emitter samples lit and some not (a penumbra, a shadow edge, a light at the horizon), or
+    some points behind their own surface and some not."""
+    lit, bad = sums[:, _LIT], sums[:, _NB]
+    return ((lit > 0) & (lit < m0)) | ((bad > 0) & (bad < m0))
 
 
-def _behind_own(mi_scene, it, hits, own, idx, val):
-    """Whether each sample point lies behind its own surface (see ``own`` in
-    :func:`direct_irradiance`), evaluated together with ``val``."""
-    import drjit as dr
-    import mitsuba as mi
-
-    # a ray into the sample's hemisphere that meets the sample's own shape, on the
-    # sample's side, from behind, within own[2]: the sample point lies behind its
-    # surface (see ``own``; a ray below the horizon proves nothing: it contributes 0
-    # anyway, and Mitsuba starts it behind the sample's plane)
-    table = mi_scene.shapes_dr() if len(own) < 4 or own[3] is None else mi.ShapePtr(own[3])
-    own_ptr = dr.gather(mi.ShapePtr, table, mi.UInt32(np.asarray(own[0])[idx].astype(np.uint32)))
-    sign = mi.Float(np.where(np.asarray(own[1])[idx] == 1, -1.0, 1.0).astype(np.float32))
-    bad = mi.Bool(False)
-    for hit, d in hits:
-        bad |= (hit.is_valid() & (hit.t < own[2]) & (dr.dot(it.n, d) > 0)
-                & (sign * dr.dot(hit.n, d) > 0) & (hit.shape == own_ptr))
-    dr.eval(val, bad)
-    return bad
+def _dilate(refine: np.ndarray, cells: np.ndarray | None) -> np.ndarray:
+    """``refine`` grown to every point whose cell is within one cell (26-neighbourhood) of a
+    refined point's cell."""
+    if cells is None or not refine.any():
+        return refine
+    c = np.asarray(cells, np.int64)
+    c = c - c.min(0) + 1
+    stride = np.cumprod(np.r_[1, c.max(0)[:2] + 2])
+    keys = np.unique(c[refine] @ stride)
+    for s in stride:  # separable: grow along x, then y, then z
+        keys = np.unique(np.concatenate([keys - s, keys, keys + s]))
+    key = c @ stride
+    at = np.minimum(np.searchsorted(keys, key), len(keys) - 1)
+    return keys[at] == key
 
 
-def _point_means(val, bad, q: int, m: int) -> np.ndarray:
-    """Mean of the ``m`` samples of each of ``q`` points, (q, 3) float64, leaving out the samples
-    behind their surface (``bad``) where any is left."""
-    arr = np.stack([np.array(val[c]) for c in range(3)], 1).astype(np.float64)
-    arr[~np.isfinite(arr)] = 0.0
-    arr = arr.reshape(q, m, 3)
-    if bad is None:
-        return arr.mean(1)
-    good = ~np.array(bad).reshape(q, m)
-    cnt = good.sum(1)
-    mean_good = np.einsum("qm,qmc->qc", good, arr) / np.maximum(cnt, 1)[:, None]
-    return np.where(cnt[:, None] > 0, mean_good, arr.mean(1))
+def _means(sums: np.ndarray, count: np.ndarray, own: bool) -> np.ndarray:
+    """Each element's mean over its ``count`` samples (the sums of the first and any refining
+    pass added), leaving out the samples behind their surface where any is left."""
+    mean = sums[:, _S] / count[:, None]
+    if not own:
+        return mean
+    good = count - sums[:, _NB]
+    return np.where(good[:, None] > 0, (sums[:, _S] - sums[:, _B]) / np.maximum(good, 1)[:, None],
+                    mean)
 
 
 def environment_radiance(mi_scene, directions: np.ndarray) -> np.ndarray:
@@ -234,14 +206,19 @@ def environment_radiance(mi_scene, directions: np.ndarray) -> np.ndarray:
 
 
 def direct_incident(mi_scene, els: Elements, samples: int = DEFAULT_DIRECT_SAMPLES, *,
-                    seed: int = 0, shapes=None) -> np.ndarray:
+                    seed: int = 0, shapes=None, first: int | None = None) -> np.ndarray:
     """Direct irradiance / pi of every element (its mean over the element), (n, 3) float64.
 
     ``shapes``: the Mitsuba shape of each entry of ``els.shape_ids`` (the scene model's
     shapes), so that samples behind their own surface are left out (see
     :func:`direct_irradiance`); without it shapes are matched by id, where ids match.
     """
-    offset = 1e-3 * els.grid.h
+    return direct_irradiance(mi_scene, els.p, els.n, samples, seed=seed, first=first,
+                             **incident_args(mi_scene, els, shapes))
+
+
+def incident_args(mi_scene, els: Elements, shapes=None) -> dict:
+    """:func:`direct_irradiance`'s ``offset``, ``box``, ``own`` and ``cells`` for ``els``."""
     mi_shapes = list(mi_scene.shapes())
     if shapes is not None:
         where = {id(s): i for i, s in enumerate(mi_shapes)}
@@ -261,8 +238,8 @@ def direct_incident(mi_scene, els: Elements, samples: int = DEFAULT_DIRECT_SAMPL
     own = None
     if len(index) == len(els.shape_ids) and all(i is not None for i in index):
         own = (np.array(index)[els.shape], els.side, 2.0 * els.grid.h, table)
-    return direct_irradiance(mi_scene, els.p, els.n, samples, seed=seed, offset=offset,
-                             box=(els.box_min, els.box_max), own=own)
+    return {"offset": 1e-3 * els.grid.h, "box": (els.box_min, els.box_max), "own": own,
+            "cells": els.ijk}
 
 
 def direct_radiance(mi_scene, els: Elements, samples: int = DEFAULT_DIRECT_SAMPLES, *,

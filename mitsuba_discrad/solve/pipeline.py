@@ -7,7 +7,7 @@ plain function of the previous one's arrays (see the README's architecture secti
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -17,6 +17,7 @@ from ..transport import METHODS, Transport
 from ..transport import directions as dirs
 from ..transport.footprint import DEFAULT_FOOTPRINT, widen
 from ..voxels.voxelize import DEFAULT_RESOLUTION, Elements, Grid, estimate_memory, voxelize
+from .caustics import SPECULAR_MODES, auto_photons, caustic_incident, has_specular
 from .direct import DEFAULT_DIRECT_SAMPLES, DIRECT_MODES, direct_incident, environment_radiance
 from .sweeps import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
 
@@ -53,6 +54,11 @@ class Params:
     footprint: float = DEFAULT_FOOTPRINT
     max_memory: int = DEFAULT_MAX_MEMORY
     seed: int = 0
+    #: ``on``: light through or off delta/null surfaces by photons (:mod:`.caustics`), added
+    #: to the direct light; ``off``: those surfaces are black and opaque to the radiosity
+    specular: str = "on"
+    #: photons shot when ``specular="on"`` (0: :func:`.caustics.auto_photons`)
+    photons: int = 0
 
     def check(self) -> None:
         def bad(key, value, allowed):
@@ -76,6 +82,11 @@ class Params:
         if self.line_spacing <= 0:
             raise ParameterError("line_spacing", self.line_spacing,
                                  f"must be > 0, got {self.line_spacing}")
+        if self.specular not in SPECULAR_MODES:
+            bad("specular", self.specular, SPECULAR_MODES)
+        if not (isinstance(self.photons, (int, np.integer)) and self.photons >= 0):
+            raise ParameterError("photons", self.photons,
+                                 f"must be an integer >= 0 (0: auto), got {self.photons}")
 
 
 @dataclass
@@ -93,6 +104,11 @@ class Result:
     #: A constant environment radiance gathered by ``transport.env`` on top of
     #: ``transport.env_L`` (zero from :func:`solve_scene`: its environment is in ``env_L``).
     L_env: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    #: photon counts of :func:`.caustics.caustic_incident` (``photons``, ``deposited``, ...)
+    caustic_stats: dict | None = None
+    #: caustic incident radiance (irradiance / pi through or off specular surfaces,
+    #: :mod:`.caustics`), None with ``specular="off"`` or without specular surfaces
+    H_caustic: np.ndarray | None = None
 
     @property
     def L(self) -> np.ndarray:
@@ -105,9 +121,10 @@ class Result:
         ``L = E + rho * Lin``; the integrators multiply it by the BSDF's diffuse weight.
         """
         T, E = self.transport, self.elements.E
+        Hc = 0.0 if self.H_caustic is None else self.H_caustic
         if self.H is not None:
-            return T.gather(self.L - E) + self.H
-        return T.gather(self.L) + T.environment(self.L_env)
+            return T.gather(self.L - E) + self.H + Hc
+        return T.gather(self.L) + T.environment(self.L_env) + Hc
 
     @property
     def Lin_ind(self) -> np.ndarray:
@@ -118,8 +135,11 @@ class Result:
         the direct part is the gathered emission and environment (``Lin - Lin_ind``), whose
         discrete-direction error is still in ``L`` and so in this one's first bounce.  The
         hybrid's ``direct=render`` adds the direct light by emitter sampling per pixel.
+        The caustic part ``H_caustic`` is in it too: emitter sampling with shadow rays cannot
+        find light through or off specular surfaces.
         """
-        return self.transport.gather(self.L - self.elements.E)
+        ind = self.transport.gather(self.L - self.elements.E)
+        return ind if self.H_caustic is None else ind + self.H_caustic
 
     def shape_means(self) -> list[dict]:
         """Area-weighted mean outgoing radiance of each shape's front side."""
@@ -146,6 +166,7 @@ class Result:
                                    if self.solve.sweep_seconds else None),
             "shapes": self.shape_means(), "scene_hash": self.scene.hash(),
             "emitter_ids": [sh.id for sh in self.scene.shapes if sh.emitting],
+            "specular": p.specular, "caustics": self.caustic_stats,
         }
 
 
@@ -197,6 +218,7 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
         def env(d):
             return environment_radiance(model.mi_scene, d)
     T = _transport(els, params, progress, seconds, env)
+    T = _specular_links(model, els, T, params, progress, seconds)
 
     D = H = None
     L_env = np.zeros(3)  # the environment, if any, is in T.env_L (discrete) or in D (shoot)
@@ -210,16 +232,55 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
         seconds["direct"] = time.perf_counter() - t
         if progress:
             progress.advance(1)
+    H_c, c_stats = _caustics(model, els, T, params, progress, seconds)
+    E_solve = els.E
+    if H_c is not None:  # the caustic light is direct light: it bounces
+        if D is not None:
+            D = D + els.rho * H_c
+        else:  # discrete: the gathered emission stays; the caustic's reflection joins E
+            E_solve = els.E + els.rho * H_c
 
     if progress:
         progress.stage(f"solve ({params.solver})", params.max_iterations)
     t = time.perf_counter()
-    S = solve(T, els.rho, els.E, solver=params.solver, tol=params.tol,
+    S = solve(T, els.rho, E_solve, solver=params.solver, tol=params.tol,
               max_iterations=params.max_iterations, L_env=L_env, D=D,
               progress=(lambda it, r: progress.advance(1, residual=r)) if progress else None)
     seconds["solve"] = time.perf_counter() - t
     seconds["total"] = sum(seconds.values())
-    return Result(model, params, els, T, S, D, seconds, H, L_env)
+    return Result(model, params, els, T, S, D, seconds, H, L_env, c_stats, H_c)
+
+
+def _caustics(model: SceneModel, els: Elements, T: Transport, params: Params, progress,
+              seconds: dict):
+    """``(H_caustic, stats)`` of :func:`.caustics.caustic_incident`, ``(None, None)`` with
+    ``specular="off"`` or no delta/null surface; its time goes to ``seconds["caustics"]``.
+
+    With the transport's specular links (``T.S``: reflected light through specular chains)
+    the photons carry the emitters' light only (``indirect=False``: paths ``L S+ D``); without
+    them they go on from diffuse hits too (``L (D|S)* D S+ D``), so that nothing is counted
+    twice and nothing is lost.
+
+    With ``direct="discrete"`` and links, the links gather the emitters too (``S L``, as the
+    discrete directions gather ``A L``): no photons.  Without links (a scene whose only
+    see-through surfaces are ``null``), both ``direct`` modes take them.
+    """
+    if params.specular == "off" or not has_specular(model):
+        return None, None
+    if params.direct == "discrete" and T.S is not None:
+        return None, None
+    if progress:
+        progress.stage("caustics (photons)", 1)
+    t = time.perf_counter()
+    stats: dict = {}
+    photons = params.photons or auto_photons(len(els))
+    H_c = caustic_incident(model.mi_scene, els, [s.mi_shape for s in model.shapes], photons,
+                           seed=params.seed, indirect=T.S is None,
+                           stats=stats)
+    seconds["caustics"] = time.perf_counter() - t
+    if progress:
+        progress.advance(1)
+    return H_c, stats
 
 
 def check_emitters(model: SceneModel, direct: str) -> None:
@@ -275,3 +336,22 @@ def _transport(els: Elements, params: Params, progress, seconds: dict, env=None)
     seconds["transport"] = time.perf_counter() - t
     return T
 
+
+def _specular_links(model: SceneModel, els: Elements, T: Transport, params: Params, progress,
+                    seconds: dict) -> Transport:
+    """``T`` with the extended form factors through specular chains (:mod:`..transport.specular`)
+    when ``specular="on"`` and the scene has specular shapes; time in ``seconds["links"]``."""
+    from ..transport.specular import specular_links, specular_shapes
+
+    if params.specular == "off" or not specular_shapes(model.shapes):
+        return T
+    if progress:
+        progress.stage("specular links", 1)
+    t = time.perf_counter()
+    S, stats = specular_links(model, els, seed=params.seed)
+    seconds["links"] = time.perf_counter() - t
+    if progress:
+        progress.advance(1)
+    if S is None:
+        return T
+    return replace(T, S=S, stats=dict(T.stats, specular=stats))

@@ -8,7 +8,9 @@ maths: Mitsuba shows radiance, ``B = pi L`` for a Lambertian surface):
 (with a receiver footprint ``T.F``, :mod:`.transport.footprint`, ``A`` stands for ``F A`` and
 ``env`` for ``F env``; ``F A`` is never formed, each sweep applies ``A`` then ``F``; ``env_i
 L_env`` stands for the environment's radiance gathered along ``i``'s escaping directions,
-``Transport.env_L``, where the environment is not constant: an envmap, a sky)
+``Transport.env_L``, where the environment is not constant: an envmap, a sky; with extended
+form factors through specular chains, :mod:`.transport.specular`, ``A L`` stands for
+``A L + S L``, ``S`` colour-weighted)
 
 with ``A`` and ``env`` from a :class:`~mitsuba_discrad.transport.Transport` (rows summing with
 ``env`` to one) and ``E`` the emitted radiance (the shot direct light ``D`` of :func:`solve`
@@ -99,6 +101,33 @@ class _Kernel:
         self.A = A
         self.F = None if F is None else F.tocsr()
         self._plans: dict = {}
+        # extended form factors (colour weights, one sparsity pattern for the three channels)
+        self.S = T.S
+        self.s_all = None if T.S is None else self._links(np.arange(self.n))
+
+    def _links(self, need: np.ndarray):
+        """Device arrays ``(rows, cols, Color3f weights)`` of the rows ``need`` of ``S``, rows
+        numbered ``0 .. len(need)`` (None when those rows have no link)."""
+        mi = self.mi
+        ip = self.S[0].indptr
+        cnt = ip[need + 1] - ip[need]
+        if cnt.sum() == 0:
+            return None
+        start = np.repeat(ip[need] - np.cumsum(cnt) + cnt, cnt)
+        ent = start + np.arange(int(cnt.sum()))
+        out = (mi.UInt32(np.repeat(np.arange(len(need)), cnt).astype(np.uint32)),
+               mi.UInt32(self.S[0].indices[ent].astype(np.uint32)),
+               mi.Color3f(*(mi.Float(S_c.data[ent].astype(np.float32)) for S_c in self.S)))
+        self.dr.eval(*out)
+        return out
+
+    def _add_links(self, acc, L, links) -> None:
+        """``acc += S L`` (``S (L - E)`` with first-shot direct light, as ``A``) over a row
+        set given by :meth:`_links`."""
+        if links is not None:
+            rows, cols, vals = links
+            self.dr.scatter_reduce(self.dr.ReduceOp.Add, acc, self._source(L, cols) * vals,
+                                   rows)
 
     def _color(self, x: np.ndarray):
         x = np.ascontiguousarray(x, dtype=np.float32)
@@ -128,6 +157,9 @@ class _Kernel:
                 mi.UInt32(local[Fb.indices].astype(np.uint32)),
                 mi.Float(Fb.data.astype(np.float32)))
         dr.eval(*plan[1:])
+        links = None if self.S is None else (
+            self.s_all if len(need) == self.n else self._links(need))
+        plan = plan + (links,)
         self._plans[(lo, hi)] = plan
         return plan
 
@@ -143,13 +175,14 @@ class _Kernel:
         dr, mi = self.dr, self.mi
         hi = self.n if hi is None else hi
         if self.F is not None:
-            m, rows, cols, vals, frows, fcols, fvals = self._plan(lo, hi)
+            m, rows, cols, vals, frows, fcols, fvals, links = self._plan(lo, hi)
             ridx = dr.arange(mi.UInt32, lo, hi)
             E = dr.gather(mi.Color3f, self.E, ridx)
             rho = dr.gather(mi.Color3f, self.rho, ridx)
             AL = dr.zeros(mi.Color3f, m)
             if dr.width(cols):
                 dr.scatter_reduce(dr.ReduceOp.Add, AL, self._source(L, cols) * vals, rows)
+            self._add_links(AL, L, links)
             acc = dr.zeros(mi.Color3f, hi - lo)
             dr.scatter_reduce(dr.ReduceOp.Add, acc, dr.gather(mi.Color3f, AL, fcols) * fvals,
                               frows)
@@ -169,6 +202,11 @@ class _Kernel:
         acc = dr.zeros(mi.Color3f, hi - lo)
         if b > a:
             dr.scatter_reduce(dr.ReduceOp.Add, acc, self._source(L, cols) * vals, rows)
+        if self.S is not None:
+            whole = lo == 0 and hi == self.n
+            if not whole and (lo, hi) not in self._plans:
+                self._plans[(lo, hi)] = self._links(np.arange(lo, hi))
+            self._add_links(acc, L, self.s_all if whole else self._plans[(lo, hi)])
         return E + rho * acc
 
 

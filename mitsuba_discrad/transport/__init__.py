@@ -53,10 +53,21 @@ class Transport:
     #: ``sum_d w_id Le(omega_d)`` (rows normalised like ``A`` and ``env``); built when the
     #: transport is given the environment (``env=`` of the builders).
     env_L: np.ndarray | None = None
+    #: Optional extended form factors through specular chains (:mod:`.specular`): one (n, n)
+    #: matrix per colour channel; the gathered light is then ``A L + S L`` (per channel), ``S``
+    #: applied to what ``A`` is applied to (``L - E`` with first-shot direct light, whose
+    #: emitters seen through specular chains are the caustic photons' part).
+    S: tuple | None = None
 
     def gather(self, L: np.ndarray) -> np.ndarray:
-        """Gathered radiance ``A L`` (``F (A L)`` with a footprint) for (n,) or (n, c) ``L``."""
+        """Gathered radiance ``A L + S L`` (``F (A L + S L)`` with a footprint) for (n,) or
+        (n, 3) ``L`` (an (n,) ``L`` takes the channels' mean of ``S``)."""
         x = self.A @ L
+        if self.S is not None:
+            if np.ndim(L) == 1:
+                x = x + sum(S_c @ L for S_c in self.S) / 3.0
+            else:
+                x = x + np.stack([S_c @ L[:, c] for c, S_c in enumerate(self.S)], 1)
         return x if self.F is None else self.F @ x
 
     @property
@@ -87,8 +98,10 @@ class Transport:
         F = 0 if self.F is None else self.F.data.nbytes + self.F.indices.nbytes + \
             self.F.indptr.nbytes
         envL = 0 if self.env_L is None else self.env_L.nbytes
+        S = 0 if self.S is None else sum(M.data.nbytes + M.indices.nbytes + M.indptr.nbytes
+                                         for M in self.S)
         return int(self.A.data.nbytes + self.A.indices.nbytes + self.A.indptr.nbytes
-                   + self.env.nbytes + F + envL)
+                   + self.env.nbytes + F + envL + S)
 
 
 class PairAccumulator:

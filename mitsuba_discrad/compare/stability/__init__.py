@@ -13,8 +13,9 @@ Items (:data:`ITEMS`): ``thin-wall`` (leaks as the wall thins below a voxel), ``
 direction count, direct light gathered or shot), ``corners`` (dark corner lines, with and
 without simple-point removal), ``caustics`` (what the hybrid misses under the glass sphere,
 in a mask), ``tiny-light`` (a small bright light at constant power: path tracer noise versus
-discrad).  Other figures (:data:`FIGURES`): ``image-resolution`` (discrad versus path as the
-image grows).
+discrad), ``window-pane`` (a room lit by the sun through a thindielectric pane, specular on
+and off, against a light tracer).  Other figures (:data:`FIGURES`): ``image-resolution``
+(discrad versus path as the image grows).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from .reflectance import compute_reflectance, plot_reflectance, verdict_reflecta
 from .sub_voxel import compute_sub_voxel, plot_sub_voxel, verdict_sub_voxel
 from .thin_wall import compute_thin_wall, plot_thin_wall, verdict_thin_wall
 from .tiny_light import compute_tiny_light, plot_tiny_light, verdict_tiny_light
+from .window_pane import compute_window_pane, plot_window_pane, verdict_window_pane
 
 __all__ = ["CONFIG", "FIGURES", "ITEMS", "TITLES", "compute", "entry", "folder", "plot"]
 
@@ -49,6 +51,7 @@ ITEMS = {
     "corners": (compute_corners, plot_corners, verdict_corners),
     "caustics": (compute_caustics, plot_caustics, verdict_caustics),
     "tiny-light": (compute_tiny_light, plot_tiny_light, verdict_tiny_light),
+    "window-pane": (compute_window_pane, plot_window_pane, verdict_window_pane),
 }
 
 FIGURES = {

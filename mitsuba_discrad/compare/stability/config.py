@@ -18,6 +18,7 @@ CONFIG = {
         "caustics": {"resolution": 48, "sphere_radius": 6.0, "spp": 64},
         "tiny-light": {"scales": [1.0, 0.25, 0.05], "path_spp": [16, 64, 256],
                        "resolution": 32, "sphere_radius": 4.0, "spp": 32},
+        "window-pane": {"resolution": 32, "sphere_radius": 4.0, "spp": 32, "ref_spp": 1024},
         "image-resolution": {"sizes": [128, 256, 512],
                              "ref_spp": {"128": 1024, "256": 1024, "512": 512},
                              "path_spp": [4, 16, 64, 256], "repeats": 2,
@@ -39,6 +40,7 @@ CONFIG = {
         "caustics": {"resolution": 64, "sphere_radius": 6.0, "spp": 128},
         "tiny-light": {"scales": [1.0, 0.25, 0.1, 0.03], "path_spp": [16, 64, 256, 1024],
                        "resolution": 48, "sphere_radius": 6.0, "spp": 64},
+        "window-pane": {"resolution": 48, "sphere_radius": 6.0, "spp": 64, "ref_spp": 4096},
         "image-resolution": {"sizes": [128, 256, 512, 1024],
                              "ref_spp": {"128": 4096, "256": 4096, "512": 2048, "1024": 1024},
                              "path_spp": [4, 16, 64, 256, 1024], "repeats": 3,
@@ -58,5 +60,6 @@ TITLES = {
     "corners": "Dark corner lines, with and without simple-point removal",
     "caustics": "Caustics under the glass sphere: what the hybrid misses",
     "tiny-light": "A tiny bright light: path-tracer noise versus discrad",
+    "window-pane": "A room lit by the sun through a window pane (thindielectric)",
     "image-resolution": "Image resolution: discrad versus path at 128 to 512 pixels wide",
 }
