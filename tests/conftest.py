@@ -12,6 +12,8 @@ import mitsuba_discrad  # noqa: F401  (chooses the variant before any test impor
 # Seconds from ``pytest --durations=0`` on 2 cores, llvm_ad_rgb, warm kernel cache (a cold cache
 # adds several seconds to the first test that compiles a kernel).
 SLOW = {
+    "test_caustic_map.py::test_display_meshes_take_the_caustic_from_the_map": 5.1,
+    "test_quality.py::test_estimate_within_a_factor_2_of_the_true_error": 10.0,  # cold: +25 s
     "test_sphere_transport.py::test_plates_view_factor[48-4-plates-perpendicular-0.20004]": 11.0,
     "test_sphere_transport.py::test_plates_view_factor[48-4-plates-0.19982]": 5.9,
     "test_sphere_transport.py::test_agrees_with_lines_on_cornell_box": 4.3,
@@ -33,6 +35,7 @@ SLOW = {
     "test_denoise.py::test_denoising_lowers_the_error_of_a_noisy_path_image": 3.2,
     "test_denoise.py::test_render_denoise_writes_the_denoised_image": 2.3,
     "test_gather.py::test_cornell_box_gather_brightness_like_path": 3.5,
+    "test_walkthrough.py::test_plot_step_writes_the_chart_and_the_verdict": 3.5,  # matplotlib
 }
 
 

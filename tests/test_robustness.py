@@ -181,7 +181,7 @@ CASES = {
     "measured": Case(_bsdf('<bsdf type="measured"><string name="filename" '
                            'value="missing.bsdf"/></bsdf>'), "error",
                      'plugin of type "measured".*missing.bsdf" does not exist'),
-    "null": Case(_bsdf('<bsdf type="null"/>'), "warn", "still casts a shadow", tol=0.2),
+    "null": Case(_bsdf('<bsdf type="null"/>'), tol=0.03),  # measured 0.998 (was 0.86)
     "textured-floor": Case(shape("rectangle", f'<bsdf type="diffuse">'
                                  f'{bitmap_texture("reflectance")}</bsdf>',
                                  place='<transform name="to_world"><scale value="0.5"/>'

@@ -83,7 +83,9 @@ def solve_options(f):
                      "everything else (area lights and environments only: point, spot, "
                      "projector, directional lights and a sky's sun need shoot)."),
         click.option("--direct-samples", type=int, default=Params.direct_samples,
-                     show_default=True, help="Emitter samples per element (--direct shoot)."),
+                     show_default=True, help="The most emitter samples per element (--direct "
+                     "shoot): a quarter on every element, all of them where visibility "
+                     "varies (penumbrae)."),
         click.option("--specular", type=click.Choice(SPECULAR_MODES), default=Params.specular,
                      show_default=True, help="Light through or off mirrors, glass and null "
                      "surfaces onto diffuse ones, shot from the emitters as photons and added "
@@ -139,6 +141,30 @@ def mesh_options(f):
         click.option("--max-edge", type=float, default=d.max_edge, show_default=True,
                      help="Uniform mode: longest edge (voxel sizes)."),
     ])
+
+
+def quality_options(f):
+    """``--quality``, ``--target-error`` and ``--error-estimate`` (:mod:`..solve.quality`)."""
+    from ..solve.quality import QUALITIES
+
+    return _apply(f, [
+        click.option("--quality", type=click.Choice(QUALITIES), default=None,
+                     help="Resolution, directions and direct samples chosen for the scene "
+                     "(its size, its lights' sizes) at this level; with the solve's error "
+                     "estimate. Not with --resolution, --voxel-size, --sphere-radius, "
+                     "--direct-samples."),
+        click.option("--target-error", type=float, default=None, metavar="E",
+                     help="Raise the level from draft until the estimated largest relative "
+                     "error of a shape's mean radiance is below E (e.g. 0.01), at most "
+                     "4 solves."),
+        click.option("--error-estimate", "want_estimate", is_flag=True,
+                     help="Estimate the solve's error (one more solve at half the "
+                     "resolution, rotated directions: ~0.3x) into the JSON's error_estimate."),
+    ])
+
+
+#: the options a quality level or a target error sets
+QUALITY_SETS = ("resolution", "voxel_size", "sphere_radius", "direct_samples")
 
 
 def make_mesh_params(opts: dict) -> MeshParams:

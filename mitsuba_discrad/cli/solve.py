@@ -8,13 +8,15 @@ import click
 
 from ..solve.pipeline import Params
 from ..transport import METHODS
-from .app import Progress, emit
+from .app import Progress, UserError, emit, flag
 from .options import (
+    QUALITY_SETS,
     json_option,
     make_mesh_params,
     make_params,
     mesh_options,
     parse_defines,
+    quality_options,
     scene_params,
     solve_options,
 )
@@ -34,20 +36,22 @@ def build_meshes(result, mesh_params, prog):
 @click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Solution directory to write (replaced atomically).")
 @solve_options
+@quality_options
 @mesh_options
 @scene_params
 @json_option
 @click.option("--quiet", is_flag=True, help="No progress bars.")
-def solve(scene, out_dir, defines, as_json, quiet, **opts):
+def solve(scene, out_dir, defines, as_json, quiet, quality, target_error, want_estimate, **opts):
     """Voxelise SCENE, build the transport, solve the discrete radiosity equation."""
     from ..solution.format import Solution
-    from ..solve import pipeline
 
     t_start = time.perf_counter()
     mesh_params = make_mesh_params(opts)
     params = make_params(**opts)
+    check_quality_flags(quality, target_error)
     with Progress(enabled=not quiet) as prog:
-        result = pipeline.solve_scene(scene, params, progress=prog, **parse_defines(defines))
+        result = run_solve(scene, params, parse_defines(defines), prog, quality, target_error,
+                           want_estimate)
         t = time.perf_counter()
         meshes = build_meshes(result, mesh_params, prog)
         t_meshes = time.perf_counter() - t
@@ -57,10 +61,17 @@ def solve(scene, out_dir, defines, as_json, quiet, **opts):
     info = result.summary()
     info["seconds"] = command_seconds(result.seconds, t_start, meshes=t_meshes, write=t_write)
     info["solution"] = str(out_dir)
+    info["quality"] = quality
+    info["target"] = getattr(result, "target", None)
 
     def human(o):
         click.echo(f"{o['method']}/{o['solver']}: {o['elements']} elements, {o['directions']} "
                    f"directions, {o['iterations']} sweeps, residual {o['residual']:.2e}", err=True)
+        if o.get("error_estimate"):
+            e = o["error_estimate"]
+            click.echo(f"error estimate: {100 * e['max']:.2f}% ({e['shape']} {e['channel']}; "
+                       f"a solve at resolution {e['coarse_resolution']} with rotated "
+                       f"directions, {e['seconds']:.1f} s)", err=True)
         if o.get("caustics"):
             c = o["caustics"]
             click.echo(f"caustics: {c['photons']} photons, {c['deposited']} deposited through "
@@ -72,6 +83,51 @@ def solve(scene, out_dir, defines, as_json, quiet, **opts):
         click.echo(f"times: {t}; solution written to {o['solution']}", err=True)
 
     emit(info, as_json, human)
+
+
+def check_quality_flags(quality, target_error) -> None:
+    """``--quality`` and ``--target-error`` exclude each other and the options they set."""
+    from ..solve.quality import check_target
+
+    given = [k for k in QUALITY_SETS if click.get_current_context().get_parameter_source(k)
+             == click.core.ParameterSource.COMMANDLINE]
+    if quality is not None and target_error is not None:
+        raise UserError("--quality and --target-error exclude each other: give one")
+    if (quality is not None or target_error is not None) and given:
+        which = "--quality" if quality is not None else "--target-error"
+        raise UserError(f"{which} sets {', '.join(flag(k) for k in given)}: give one or the "
+                        f"other")
+    if target_error is not None:
+        check_target(target_error)
+
+
+def run_solve(scene, params, defines: dict, prog, quality, target_error, want_estimate):
+    """The solve of the flags: as given, at a ``quality`` level, or to a ``target_error``;
+    with the error estimate for the last two or with ``want_estimate``."""
+    from ..scene.model import load_scene
+    from ..solve import pipeline
+    from ..solve import quality as Q
+
+    if quality is None and target_error is None:
+        result = pipeline.solve_scene(scene, params, progress=prog, **defines)
+        if want_estimate:
+            result.error_estimate = Q.error_estimate(result.scene, result, progress=prog)
+        return result
+    t = time.perf_counter()
+    model = load_scene(scene, **defines)
+    t_load = time.perf_counter() - t
+    if quality is not None:
+        result = Q.solve_with_estimate(model, Q.choose_params(model, quality, params), prog)
+    else:
+        def log(row):
+            click.echo(f"target {100 * target_error:.3g}%: resolution {row['resolution']}, "
+                       f"R {row['sphere_radius']:.2g}: estimate {100 * row['estimate']:.2f}% "
+                       f"({row['seconds']:.1f} s)", err=True)
+
+        result = Q.solve_to_target(model, target_error, params, prog, log=log)
+    result.seconds["load"] = t_load
+    result.seconds["total"] += t_load
+    return result
 
 
 def process_startup_seconds() -> float | None:
@@ -128,6 +184,13 @@ def bench(scene, method, quick, as_json):
                    f"{stages}; sweeps {st['solve']:.2f}s ({row['iterations']} x "
                    f"{1e3 * row['sweep_seconds']:.2f} ms), "
                    f"{row['updates_per_second']:.3g} updates/s", err=True)
+        dr_ = row.get("direct_rays") or {}
+        if dr_.get("ratio"):
+            click.echo(f"    direct light {dr_['direct_seconds']:.3f}s = {dr_['ratio']:.2f}x "
+                       f"casting its {dr_['rays'] / 1e6:.2f}M rays alone "
+                       f"({dr_['cast_seconds']:.3f}s; traversal only "
+                       f"{dr_['traversal_ratio']:.2f}x), {100 * dr_['refined']:.0f}% of the "
+                       f"elements refined", err=True)
 
     out = B.run(scene, ladder, method, log=log)
 

@@ -20,6 +20,12 @@ the cosine-weighted mean incident radiance ``Lin`` (irradiance / pi), which the 
 multiply by the BSDF's diffuse weight at the hit point, and its indirect part ``Lin_ind``
 (:attr:`~mitsuba_discrad.solve.pipeline.Result.Lin_ind`), which the hybrid's ``direct=render``
 uses instead, adding the direct light by emitter sampling.
+
+Where the solve kept caustic photons (``Result.caustic_photons``), ``caustics="map"`` (default)
+takes the caustic part of all three from the photon map at the vertices instead of the elements'
+``H_caustic`` (:mod:`.caustic_map`: sharper than the voxels), and splits the adaptive meshes
+where the caustic alone varies down to ``caustic_min_size``; ``caustics="elements"`` keeps the
+elements' values.
 """
 
 from __future__ import annotations
@@ -30,6 +36,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import attributes, subdivide, transfer
+from .caustic_map import (
+    CAUSTIC_MODES,
+    DEFAULT_CAUSTIC_MIN_SIZE,
+    DEFAULT_NEIGHBOURS,
+    CausticIndex,
+    caustic_map,
+    refine_caustic,
+)
 from .point_radiance import DEFAULT_MIN_COS, DEFAULT_RADIUS, ElementIndex
 
 MESH_MODES = ("adaptive", "uniform", "original")
@@ -53,6 +67,9 @@ class MeshParams:
     criterion: str = "interpolation"  # or "seed" (see subdivide.split_decision)
     max_edge: float = 2.0  # uniform mode, in voxel sizes
     max_faces: int = 2_000_000
+    caustics: str = "map"  # or "elements" (see caustic_map.CAUSTIC_MODES)
+    caustic_neighbours: int = DEFAULT_NEIGHBOURS  # K of the caustic map's kernel radius
+    caustic_min_size: float = DEFAULT_CAUSTIC_MIN_SIZE  # in voxel sizes
 
 
 @dataclass
@@ -89,8 +106,7 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
     index = ElementIndex(els.p[keep], els.n[keep], els.area[keep], els.shape[keep],
                          els.side[keep], h)
     L = result.L[keep]
-    Lin = result.Lin[keep]
-    both = np.concatenate([L, Lin, result.Lin_ind[keep]], axis=1)
+    cmap, vindex, both = _values(result, keep, index, params)
     # sensitivity is relative to the scene's typical radiance (so that the same s works for
     # scenes lit at any scale): s_abs = s / (mean reflected radiance * voxel size)
     refl = result.L - els.E
@@ -119,16 +135,17 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
                 ids="original", criterion=params.criterion)
             stats.update({k: v for k, v in st.items() if np.isscalar(v)})
             origin = st["origin"]
+            V, F, origin = _refine_caustic(V, F, origin, si, shape, cmap, params, scale, stats)
         if params.mesh == "original":
             # keep the scene's own vertices (so that the solution can be attached to the
             # scene's meshes from XML): one value per vertex, no crease split
-            vals = transfer.vertex_radiance(shape, si, index, both, 0, params.transfer,
+            vals = transfer.vertex_radiance(shape, si, vindex, both, 0, params.transfer,
                                             params.transfer_radius)
-            back = (transfer.vertex_radiance(shape, si, index, both, 1, params.transfer,
+            back = (transfer.vertex_radiance(shape, si, vindex, both, 1, params.transfer,
                                              params.transfer_radius)
                     if shape.two_sided else None)
         else:
-            V, F, vals, back = crease_split(V, F, si, index, both, params.transfer,
+            V, F, vals, back = crease_split(V, F, si, vindex, both, params.transfer,
                                             two_sided=shape.two_sided,
                                             radius=params.transfer_radius)
         uv, normals = shape.uv, getattr(shape, "vertex_normals", None)
@@ -144,6 +161,46 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
         if progress:
             progress(shape.id)
     return out
+
+
+def _values(result, keep, index, params: MeshParams):
+    """The caustic map (None: none, or ``caustics="elements"``), the vertex index and the
+    vertex values ``[L, Lin, Lin_ind]`` (with a map: without the elements' caustic, plus
+    ``rho``; the map's :class:`.caustic_map.CausticIndex` adds it back at the query points).
+
+    The subdivision's first stage sees the elements' values (caustic included, at the voxel
+    scale); :func:`_refine_caustic` then splits where the map's caustic varies: the kernel
+    queries cost about 30 us a point, ten per candidate triangle and pass."""
+    if params.caustics not in CAUSTIC_MODES:
+        from ..errors import ParameterError
+
+        raise ParameterError("caustics", params.caustics, f"{params.caustics!r} is not "
+                             f"allowed; allowed: {', '.join(CAUSTIC_MODES)}")
+    L, Lin, Lin_ind = result.L[keep], result.Lin[keep], result.Lin_ind[keep]
+    cmap = (caustic_map(result, params.caustic_neighbours) if params.caustics == "map"
+            else None)
+    if cmap is None:
+        return None, index, np.concatenate([L, Lin, Lin_ind], axis=1)
+    Hc, rho = result.H_caustic[keep], result.elements.rho[keep]
+    both = np.concatenate([L - rho * Hc, Lin - Hc, Lin_ind - Hc, rho], axis=1)
+    return cmap, CausticIndex(index, cmap, ("L", "Lin", "Lin", "rho")), both
+
+
+def _refine_caustic(V, F, origin, si, shape, cmap, params: MeshParams, scale, stats):
+    """:func:`.caustic_map.refine_caustic` on each side of shape ``si`` that has caustic
+    photons (none: unchanged); ``stats["caustic_splits"]`` counts the bisections."""
+    if cmap is None:
+        return V, F, origin
+    for side in (0, 1):
+        if (si, side) not in cmap.groups or len(F) >= params.max_faces:
+            continue
+        V, F, origin, st = refine_caustic(
+            V, F, origin, si, shape.N, cmap, side, scale=scale,
+            sensitivity=params.sensitivity / cmap.h, min_size=params.caustic_min_size * cmap.h,
+            max_faces=params.max_faces,
+            control_density=params.control_density, criterion=params.criterion)
+        stats["caustic_splits"] = stats.get("caustic_splits", 0) + int(st["splits"])
+    return V, F, origin
 
 
 def with_vertex_attributes(shape, V, F, vals, back, origin):

@@ -57,8 +57,8 @@ BSDF                 class     radiosity (``rho``)                      traced b
 ``pplastic``         glossy    the whole albedo                         stand-in, as ``principled``
 ``hair``             glossy    the whole albedo, opaque                 its glossy lobes
 ``measured``         glossy    the whole albedo                         the measured lobe
-``null``             none      nothing (not voxelised; still shadows    nothing (seen through)
-                               the direct light: warned)
+``null``             none      nothing (not voxelised; the direct       nothing (seen through)
+                               light's rays pass through it)
 ===================  ========  =======================================  ============================
 
 (``measured`` needs its data file, which Mitsuba loads; its rule is read from its flags like
@@ -358,19 +358,13 @@ def approximations(sid: str, bsdf, material: str, two_sided: bool, rho: np.ndarr
 
     Approximated: a see-through BSDF with a glossy or diffuse lobe (rough glass, a mask's
     transparent part; :func:`see_through`) is opaque to the radiosity (purely specular glass and
-    panes are not: their light reaches it by the specular links and the caustic photons); a BSDF whose lobes Mitsuba cannot sample apart
-    (:func:`splits_lobes`) is rendered through a stand-in; a ``null`` surface
-    that emits nothing is left out of the radiosity but still shadows the direct light.
+    panes are not: their light reaches it by the specular links and the caustic photons); a
+    BSDF whose lobes Mitsuba cannot sample apart (:func:`splits_lobes`) is rendered through a
+    stand-in.  A ``null`` surface is not
+    approximated: left out of the radiosity, passed through by the direct light's rays
+    (solve/direct_kernel.py), its emission (if any) kept.
     """
-    if bsdf is None:
-        return None
-    if material == "none" and not emitting:
-        # the solve's shadow rays (solve/direct.py) stop at any surface, as Mitsuba's do
-        warnings.warn(f"shape {sid!r} ({bsdf.class_name()} BSDF): invisible to the radiosity, "
-                      f"but it still casts a shadow in the direct light (the shadow rays stop "
-                      f"at it)", stacklevel=4)
-        return None
-    if material == "none":
+    if bsdf is None or material == "none":
         return None
     notes, proxy = [], None
     if see_through(bsdf) and material != "delta":

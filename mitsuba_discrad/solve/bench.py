@@ -46,7 +46,7 @@ def run(scene="cornell-box", ladder=DEFAULT_LADDER, method="lines", log=None) ->
                "solve_seconds": r.seconds["solve"], "total_seconds": r.seconds["total"],
                "updates_per_second": r.transport.pairs / sweep,
                "direct_rays": direct_vs_rays(model, r.elements, r.params.direct_samples,
-                                             seed=r.params.seed)}
+                                             seed=r.params.seed, repeats=2)}
         rows.append(row)
         if log:
             log(row)
@@ -74,19 +74,23 @@ def run(scene="cornell-box", ladder=DEFAULT_LADDER, method="lines", log=None) ->
 
 
 def direct_vs_rays(model, els, samples: int = _direct.DEFAULT_DIRECT_SAMPLES, *, seed: int = 0,
-                   first: int | None = None, repeats: int = 3) -> dict:
+                   first: int | None = None, repeats: int = 3,
+                   max_rays: int = 1 << 26) -> dict:
     """The direct light of ``els`` (:func:`.direct.direct_incident`) against casting its rays
     alone: the shadow and cosine rays of every pass it runs, prepared in advance and cast by
     ``ray_test`` and ``ray_intersect`` (``cast``), or ``ray_test`` and
     ``ray_intersect_preliminary`` (``traversal``: no surface interaction); best of
-    ``repeats``, alternating.  ``first``: the first pass's samples.
+    ``repeats``, alternating.  Wall-clock ratios, and the same in CPU time (``cpu_``: all
+    threads' time, which other programs on a shared machine disturb less).  ``first``: the
+    first pass's samples; more than ``max_rays`` rays (kept in memory: 28 bytes each) are not
+    cast (ratios None).
 
     Returns
     -------
     dict
         ``rays`` (count), ``direct_seconds``, ``cast_seconds``, ``traversal_seconds``,
-        ``ratio`` (direct / cast), ``traversal_ratio``, ``refined`` (share of the elements
-        given all samples).
+        ``ratio`` (direct / cast), ``traversal_ratio``, ``cpu_ratio``,
+        ``cpu_traversal_ratio``, ``refined`` (share of the elements given all samples).
     """
     import time
 
@@ -103,36 +107,43 @@ def direct_vs_rays(model, els, samples: int = _direct.DEFAULT_DIRECT_SAMPLES, *,
                                          passes=passes, **args)
 
     direct()  # compiles, if this process has not yet
-    if not sc.emitters() or not len(els):
-        return {"rays": 0, "direct_seconds": 0.0, "cast_seconds": 0.0,
+    n_rays = sum(2 * len(e) * mp for e, _, mp in passes)
+    if not sc.emitters() or not len(els) or n_rays > max_rays:
+        return {"rays": n_rays if sc.emitters() else 0, "direct_seconds": 0.0, "cast_seconds": 0.0,
                 "traversal_seconds": 0.0, "ratio": None, "traversal_ratio": None,
-                "refined": 0.0}
+                "cpu_ratio": None, "cpu_traversal_ratio": None, "refined": 0.0}
     side = int(np.ceil(np.sqrt(samples)))
     rays = _pass_rays(sc, els, side * side, seed, args, passes)
 
     def cast(full):
         fresh = [_upload(r) for r in rays]
         dr.sync_thread()
-        t = time.perf_counter()
+        t = time.perf_counter(), time.process_time()
         hits = [(sc.ray_test(s, coherent=False),
                  sc.ray_intersect(c, ray_flags=mi.RayFlags.All, coherent=False) if full
                  else sc.ray_intersect_preliminary(c, coherent=False)) for s, c in fresh]
         dr.eval(hits)
         dr.sync_thread()
-        return time.perf_counter() - t
+        return time.perf_counter() - t[0], time.process_time() - t[1]
+
+    def timed():
+        t = time.perf_counter(), time.process_time()
+        direct()
+        return time.perf_counter() - t[0], time.process_time() - t[1]
 
     t = {"direct": [], "cast": [], "traversal": []}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        direct()
-        t["direct"].append(time.perf_counter() - t0)
+        t["direct"].append(timed())
         t["cast"].append(cast(True))
         t["traversal"].append(cast(False))
-    best = {k: min(v) for k, v in t.items()}
+    wall = {k: min(w for w, _ in v) for k, v in t.items()}
+    cpu = {k: min(c for _, c in v) for k, v in t.items()}
     return {"rays": sum(2 * len(r[0][2]) for r in rays),
-            **{f"{k}_seconds": v for k, v in best.items()},
-            "ratio": best["direct"] / max(best["cast"], 1e-12),
-            "traversal_ratio": best["direct"] / max(best["traversal"], 1e-12),
+            **{f"{k}_seconds": v for k, v in wall.items()},
+            "ratio": wall["direct"] / max(wall["cast"], 1e-12),
+            "traversal_ratio": wall["direct"] / max(wall["traversal"], 1e-12),
+            "cpu_ratio": cpu["direct"] / max(cpu["cast"], 1e-12),
+            "cpu_traversal_ratio": cpu["direct"] / max(cpu["traversal"], 1e-12),
             "refined": float(len(passes[1][0]) / len(els)) if len(passes) > 1 else 0.0}
 
 

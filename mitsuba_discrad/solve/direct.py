@@ -20,6 +20,19 @@ against 1024: median relative error per element 0.09% (independent stratified sa
 element: 0.44%); the 99th percentile (penumbrae, partly hidden elements) is alike, 27% against
 34%.
 
+Samples go where visibility varies: a first pass gives every element the pattern's first
+``first`` points (:func:`first_pass`: a quarter of ``samples``, a power of two); an element
+whose first pass saw the emitter samples partly lit and partly not (a penumbra, a shadow edge,
+a light crossing its horizon), or some of its points behind its own surface, gets the other
+points too, and so does every element in a neighbouring voxel (a penumbra's fringe that the
+first pass saw all lit or all dark).  A refined element gets exactly the all-samples quadrature,
+the others that of the first pass.  Cornell box, resolution 64, against 1024 samples (median /
+99th percentile / max per element): 64 samples 0.091% / 25.3% / 102%; the default, 256 with a
+first pass of 64 (28% of the elements refined), 0.067% / 10.3% / 78%, in 1.85x the rays of 64
+samples; 64 with a first pass of 16, 0.28% / 25.3% / 102% in 0.45x the rays.  The kernel
+(:mod:`.direct_kernel`) runs at ray-casting speed: 1.2-1.5x the time of ``ray_test`` on its
+shadow rays and ``ray_intersect`` on its cosine rays, cast alone (``bench.direct_vs_rays``).
+
 Mitsuba's emitter sampling handles every emitter type (area lights, textured ones by their
 texture, point, spot with a texture, projector, directional, constant, envmap, sunsky).  Delta
 lights (point, spot, projector, directional) *need* this (they have no elements or directions to
@@ -145,14 +158,27 @@ def _refine(sums: np.ndarray, m0: int) -> np.ndarray:
 
 def _dilate(refine: np.ndarray, cells: np.ndarray | None) -> np.ndarray:
     """``refine`` grown to every point whose cell is within one cell (26-neighbourhood) of a
-    refined point's cell."""
+    refined point's cell (separable: along x, then y, then z; on a dense grid of the cells'
+    bounding box where it is small, else on sorted keys)."""
     if cells is None or not refine.any():
         return refine
     c = np.asarray(cells, np.int64)
     c = c - c.min(0) + 1
-    stride = np.cumprod(np.r_[1, c.max(0)[:2] + 2])
+    dims = c.max(0) + 2
+    if np.prod(dims) <= 1 << 24:
+        g = np.zeros(dims, bool)
+        g[tuple(c[refine].T)] = True
+        for ax in range(3):
+            lo, hi = [slice(None)] * 3, [slice(None)] * 3
+            lo[ax], hi[ax] = slice(0, -1), slice(1, None)
+            grown = g.copy()
+            grown[tuple(lo)] |= g[tuple(hi)]
+            grown[tuple(hi)] |= g[tuple(lo)]
+            g = grown
+        return g[tuple(c.T)]
+    stride = np.cumprod(np.r_[1, dims[:2]])
     keys = np.unique(c[refine] @ stride)
-    for s in stride:  # separable: grow along x, then y, then z
+    for s in stride:
         keys = np.unique(np.concatenate([keys - s, keys, keys + s]))
     key = c @ stride
     at = np.minimum(np.searchsorted(keys, key), len(keys) - 1)

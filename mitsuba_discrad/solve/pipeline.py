@@ -17,7 +17,7 @@ from ..transport import METHODS, Transport
 from ..transport import directions as dirs
 from ..transport.footprint import DEFAULT_FOOTPRINT, widen
 from ..voxels.voxelize import DEFAULT_RESOLUTION, Elements, Grid, estimate_memory, voxelize
-from .caustics import SPECULAR_MODES, auto_photons, caustic_incident, has_specular
+from .caustics import SPECULAR_MODES, CausticPhotons, auto_photons, caustic_photons, has_specular
 from .direct import DEFAULT_DIRECT_SAMPLES, DIRECT_MODES, direct_incident, environment_radiance
 from .sweeps import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
 
@@ -59,6 +59,9 @@ class Params:
     specular: str = "on"
     #: photons shot when ``specular="on"`` (0: :func:`.caustics.auto_photons`)
     photons: int = 0
+    #: seed of a uniformly random rotation of the discrete directions (0: none, the lattice
+    #: axes); :mod:`.quality`'s error estimate solves once more with a rotated set
+    rotation: int = 0
 
     def check(self) -> None:
         def bad(key, value, allowed):
@@ -109,6 +112,11 @@ class Result:
     #: caustic incident radiance (irradiance / pi through or off specular surfaces,
     #: :mod:`.caustics`), None with ``specular="off"`` or without specular surfaces
     H_caustic: np.ndarray | None = None
+    #: the deposited photons behind ``H_caustic`` (at most ``caustics.MAX_STORED_PHOTONS``),
+    #: for the display's caustic map (:mod:`..display.caustic_map`)
+    caustic_photons: CausticPhotons | None = None
+    #: :func:`.quality.error_estimate` (estimated relative error per shape), when asked for
+    error_estimate: dict | None = None
 
     @property
     def L(self) -> np.ndarray:
@@ -167,6 +175,7 @@ class Result:
             "shapes": self.shape_means(), "scene_hash": self.scene.hash(),
             "emitter_ids": [sh.id for sh in self.scene.shapes if sh.emitting],
             "specular": p.specular, "caustics": self.caustic_stats,
+            "error_estimate": self.error_estimate,
         }
 
 
@@ -232,7 +241,7 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
         seconds["direct"] = time.perf_counter() - t
         if progress:
             progress.advance(1)
-    H_c, c_stats = _caustics(model, els, T, params, progress, seconds)
+    H_c, c_stats, photons = _caustics(model, els, T, params, progress, seconds)
     E_solve = els.E
     if H_c is not None:  # the caustic light is direct light: it bounces
         if D is not None:
@@ -248,13 +257,14 @@ def solve_scene(scene, params: Params | None = None, progress=None, **scene_para
               progress=(lambda it, r: progress.advance(1, residual=r)) if progress else None)
     seconds["solve"] = time.perf_counter() - t
     seconds["total"] = sum(seconds.values())
-    return Result(model, params, els, T, S, D, seconds, H, L_env, c_stats, H_c)
+    return Result(model, params, els, T, S, D, seconds, H, L_env, c_stats, H_c, photons)
 
 
 def _caustics(model: SceneModel, els: Elements, T: Transport, params: Params, progress,
               seconds: dict):
-    """``(H_caustic, stats)`` of :func:`.caustics.caustic_incident`, ``(None, None)`` with
-    ``specular="off"`` or no delta/null surface; its time goes to ``seconds["caustics"]``.
+    """``(H_caustic, stats, photons)`` of :func:`.caustics.caustic_photons`, ``(None, None,
+    None)`` with ``specular="off"`` or no delta/null surface; its time goes to
+    ``seconds["caustics"]``.
 
     With the transport's specular links (``T.S``: reflected light through specular chains)
     the photons carry the emitters' light only (``indirect=False``: paths ``L S+ D``); without
@@ -266,21 +276,20 @@ def _caustics(model: SceneModel, els: Elements, T: Transport, params: Params, pr
     see-through surfaces are ``null``), both ``direct`` modes take them.
     """
     if params.specular == "off" or not has_specular(model):
-        return None, None
+        return None, None, None
     if params.direct == "discrete" and T.S is not None:
-        return None, None
+        return None, None, None
     if progress:
         progress.stage("caustics (photons)", 1)
     t = time.perf_counter()
     stats: dict = {}
     photons = params.photons or auto_photons(len(els))
-    H_c = caustic_incident(model.mi_scene, els, [s.mi_shape for s in model.shapes], photons,
-                           seed=params.seed, indirect=T.S is None,
-                           stats=stats)
+    H_c, kept = caustic_photons(model.mi_scene, els, [s.mi_shape for s in model.shapes],
+                                photons, seed=params.seed, indirect=T.S is None, stats=stats)
     seconds["caustics"] = time.perf_counter() - t
     if progress:
         progress.advance(1)
-    return H_c, stats
+    return H_c, stats, kept
 
 
 def check_emitters(model: SceneModel, direct: str) -> None:
@@ -318,6 +327,10 @@ def _transport(els: Elements, params: Params, progress, seconds: dict, env=None)
     per direction (:func:`.direct.environment_radiance`), gathered by escaping directions."""
     full = params.method == "sphere"
     omega, dOmega = dirs.discrete_sphere(params.sphere_radius, half=not full, nodes=params.nodes)
+    if params.rotation:  # a rotation keeps the weights and the antipodal pairs of the half set
+        from scipy.spatial.transform import Rotation
+
+        omega = omega @ Rotation.random(random_state=params.rotation).as_matrix().T
     if progress:
         progress.stage(f"transport ({params.method})", len(omega))
     t = time.perf_counter()

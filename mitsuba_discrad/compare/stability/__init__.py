@@ -15,7 +15,9 @@ without simple-point removal), ``caustics`` (what the hybrid misses under the gl
 in a mask), ``tiny-light`` (a small bright light at constant power: path tracer noise versus
 discrad), ``window-pane`` (a room lit by the sun through a thindielectric pane, specular on
 and off, against a light tracer).  Other figures (:data:`FIGURES`): ``image-resolution``
-(discrad versus path as the image grows).
+(discrad versus path as the image grows), ``walkthrough`` (one solve and N views against N
+path / path + OIDN frames), ``error-estimate`` (the solve's error estimate against its true
+error versus path, per quality level, on the bundled scenes).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from ...files import write_json
 from .caustics import compute_caustics, plot_caustics, verdict_caustics
 from .config import CONFIG, TITLES
 from .corners import compute_corners, plot_corners, verdict_corners
+from .error_estimate import compute_error_estimate, plot_error_estimate, verdict_error_estimate
 from .image_resolution import (
     compute_image_resolution,
     plot_image_resolution,
@@ -39,6 +42,7 @@ from .reflectance import compute_reflectance, plot_reflectance, verdict_reflecta
 from .sub_voxel import compute_sub_voxel, plot_sub_voxel, verdict_sub_voxel
 from .thin_wall import compute_thin_wall, plot_thin_wall, verdict_thin_wall
 from .tiny_light import compute_tiny_light, plot_tiny_light, verdict_tiny_light
+from .walkthrough import compute_walkthrough, plot_walkthrough, verdict_walkthrough
 from .window_pane import compute_window_pane, plot_window_pane, verdict_window_pane
 
 __all__ = ["CONFIG", "FIGURES", "ITEMS", "TITLES", "compute", "entry", "folder", "plot"]
@@ -57,6 +61,8 @@ ITEMS = {
 FIGURES = {
     "image-resolution": (compute_image_resolution, plot_image_resolution,
                          verdict_image_resolution),
+    "walkthrough": (compute_walkthrough, plot_walkthrough, verdict_walkthrough),
+    "error-estimate": (compute_error_estimate, plot_error_estimate, verdict_error_estimate),
 }
 
 

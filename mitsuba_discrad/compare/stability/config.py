@@ -3,6 +3,10 @@
 
 from __future__ import annotations
 
+#: the walkthrough figure's hybrid frames: ``discrad render``'s defaults (spp, direct, gather,
+#: denoise; tests/test_walkthrough.py keeps them equal to the command's)
+WALK_HYBRID = {"spp": 16, "direct": "radiosity", "gather": 0, "denoise": False}
+
 #: per-preset settings of each item
 CONFIG = {
     "quick": {
@@ -19,12 +23,22 @@ CONFIG = {
         "tiny-light": {"scales": [1.0, 0.25, 0.05], "path_spp": [16, 64, 256],
                        "resolution": 32, "sphere_radius": 4.0, "spp": 32},
         "window-pane": {"resolution": 32, "sphere_radius": 4.0, "spp": 32, "ref_spp": 1024},
+        "error-estimate": {"runs": [["cornell-box", "draft"], ["cornell-box", "default"],
+                                    ["cornell-box", "high"], ["room", "draft"],
+                                    ["room", "default"], ["textured-room", "draft"],
+                                    ["textured-room", "default"], ["spot-stage", "draft"],
+                                    ["spot-stage", "default"]],
+                           "ref_samples": 1 << 19, "max_ref_stderr": 0.01},
         "image-resolution": {"sizes": [128, 256, 512],
                              "ref_spp": {"128": 1024, "256": 1024, "512": 512},
                              "path_spp": [4, 16, 64, 256], "repeats": 2,
                              "discrad": [{"resolution": 24, "sphere_radius": 3.0, "spp": 64},
                                          {"resolution": 48, "sphere_radius": 6.0, "spp": 64,
                                           "mesh": "uniform"}]},
+        "walkthrough": {"scene": "cornell-box", "res": (128, 128), "frames": [1, 10, 30, 100],
+                        "degrees": 24.0, "dolly": 0.25, "ref_views": 8, "ref_spp": 2048,
+                        "path_spp": [4, 8, 16, 32, 64, 128, 256, 512, 1024],
+                        "hybrid": WALK_HYBRID},
     },
     "full": {
         "res": (256, 256), "ref_spp": 4096,
@@ -41,6 +55,10 @@ CONFIG = {
         "tiny-light": {"scales": [1.0, 0.25, 0.1, 0.03], "path_spp": [16, 64, 256, 1024],
                        "resolution": 48, "sphere_radius": 6.0, "spp": 64},
         "window-pane": {"resolution": 48, "sphere_radius": 6.0, "spp": 64, "ref_spp": 4096},
+        "error-estimate": {"runs": [[sc, lv] for sc in ("cornell-box", "room", "textured-room",
+                                                        "spot-stage")
+                                    for lv in ("draft", "default", "high")],
+                           "ref_samples": 1 << 21, "max_ref_stderr": 0.005},
         "image-resolution": {"sizes": [128, 256, 512, 1024],
                              "ref_spp": {"128": 4096, "256": 4096, "512": 2048, "1024": 1024},
                              "path_spp": [4, 16, 64, 256, 1024], "repeats": 3,
@@ -49,6 +67,10 @@ CONFIG = {
                                           "mesh": "uniform"},
                                          {"resolution": 64, "sphere_radius": 6.0, "spp": 32,
                                           "mesh": "uniform"}]},
+        "walkthrough": {"scene": "cornell-box", "res": (256, 256), "frames": [1, 10, 30, 100],
+                        "degrees": 24.0, "dolly": 0.25, "ref_views": 12, "ref_spp": 4096,
+                        "path_spp": [4, 8, 16, 32, 64, 128, 256, 512, 1024],
+                        "hybrid": WALK_HYBRID},
     },
 }
 
@@ -61,5 +83,7 @@ TITLES = {
     "caustics": "Caustics under the glass sphere: what the hybrid misses",
     "tiny-light": "A tiny bright light: path-tracer noise versus discrad",
     "window-pane": "A room lit by the sun through a window pane (thindielectric)",
+    "error-estimate": "The solve's error estimate against its true error versus path",
     "image-resolution": "Image resolution: discrad versus path at 128 to 512 pixels wide",
+    "walkthrough": "Walkthrough: one solve and N views against N path / path + OIDN frames",
 }
