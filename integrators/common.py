@@ -219,7 +219,61 @@ class SolutionIntegrator(mi.SamplingIntegrator):
                 raise SolutionError("discrad integrator: gather > 0 needs gather_min_distance "
                                     "(no solution to take the voxel size from)")
             self.gather_min_distance = gather_cutoff(self.solution)
+        self.null_surfaces = has_null(scene)
         self._bound.add(id(scene))
 
     def aov_names(self):
         return []
+
+
+#: Most pure ``null`` surfaces a ray passes through (as the solve's direct light does).
+MAX_NULL_HITS = 8
+
+
+def is_null(bsdf):
+    """Per lane: a pure ``null`` BSDF (no lobe but the null one): light passes straight
+    through it (Mitsuba's path tracer passes it by a null bounce)."""
+    F = mi.BSDFFlags
+    return (bsdf.flags() & int(F.All)) == int(F.Null)
+
+
+def has_null(scene) -> bool:
+    """Whether any shape of ``scene`` has a pure ``null`` BSDF (then rays pass them)."""
+    F = mi.BSDFFlags
+    return any(s.bsdf() is not None and (int(s.bsdf().flags()) & int(F.All)) == int(F.Null)
+               for s in scene.shapes())
+
+
+@dr.syntax
+def intersect_past_null(scene, ray, active):
+    """``scene.ray_intersect`` that passes pure ``null`` surfaces (at most
+    :data:`MAX_NULL_HITS`): the first other surface along ``ray``."""
+    ray = mi.Ray3f(ray)
+    si = scene.ray_intersect(ray, active)
+    k = mi.UInt32(0)
+    on = mi.Bool(active) & si.is_valid() & is_null(si.bsdf(ray))
+    while dr.hint(on, max_iterations=-1, label="past null surfaces"):
+        ray = dr.select(on, si.spawn_ray(ray.d), ray)
+        si = dr.select(on, scene.ray_intersect(ray, on), si)
+        k += 1
+        on &= si.is_valid() & is_null(si.bsdf(ray)) & (k < MAX_NULL_HITS)
+    return si
+
+
+@dr.syntax
+def visible_past_null(scene, it, p, active):
+    """Whether the straight line from ``it`` to ``p`` meets no surface but pure ``null`` ones
+    (a shadow ray that passes them, at most :data:`MAX_NULL_HITS`)."""
+    ray = it.spawn_ray_to(p)
+    si = scene.ray_intersect(ray, active)
+    k = mi.UInt32(0)
+    on = mi.Bool(active) & si.is_valid() & is_null(si.bsdf(ray))
+    blocked = mi.Bool(active) & si.is_valid() & ~on
+    while dr.hint(on, max_iterations=-1, label="shadow past null surfaces"):
+        ray = dr.select(on, si.spawn_ray_to(p), ray)
+        si = dr.select(on, scene.ray_intersect(ray, on), si)
+        k += 1
+        nxt = on & si.is_valid() & is_null(si.bsdf(ray)) & (k < MAX_NULL_HITS)
+        blocked |= on & si.is_valid() & ~nxt
+        on = nxt
+    return ~blocked

@@ -114,9 +114,11 @@ from mitsuba_discrad.integrators.common import (
     bsdf_context,
     facet_mask,
     incident,
+    intersect_past_null,
     mis_weight,
     pixel_footprint,
     pixel_offset,
+    visible_past_null,
 )
 
 
@@ -142,12 +144,15 @@ def emitted(scene, si, prev_si, prev_pdf, prev_delta):
     return mis_weight(prev_pdf, em_pdf) * ds.emitter.eval(si)
 
 
-def emitter_sample(scene, sampler, si, bsdf, contexts, active):
+def emitter_sample(scene, sampler, si, bsdf, contexts, active, null: bool = False):
     """Direct light by one emitter sample with a shadow ray: ``sum over lobes of f cos Le / pdf
     x MIS(emitter pdf, that lobe's pdf)`` (1 for a delta emitter), zero for a BSDF without a
-    diffuse or glossy lobe."""
+    diffuse or glossy lobe.  ``null``: the scene has pure ``null`` surfaces, which the shadow
+    ray passes."""
     active_em = active & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-    ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(), True, active_em)
+    ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(), not null, active_em)
+    if null:
+        em_weight = dr.select(visible_past_null(scene, si, ds.p, active_em), em_weight, 0.0)
     active_em &= ds.pdf != 0.0
     wo = si.to_local(ds.d)
     out = mi.Spectrum(0.0)
@@ -157,11 +162,13 @@ def emitter_sample(scene, sampler, si, bsdf, contexts, active):
     return dr.select(active_em, out * em_weight, 0.0)
 
 
-def sampled_emission(scene, si, bs, active):
+def sampled_emission(scene, si, bs, active, null: bool = False):
     """The emitter (or environment) met by the direction ``bs`` sampled at ``si``, MIS-weighted
     against emitter sampling (the diffuse lobe's half of the direct light; the ray goes no
-    further)."""
-    si_next = scene.ray_intersect(si.spawn_ray(si.to_world(bs.wo)), active)
+    further, but past pure ``null`` surfaces when ``null``)."""
+    ray = si.spawn_ray(si.to_world(bs.wo))
+    si_next = intersect_past_null(scene, ray, active) if null else \
+        scene.ray_intersect(ray, active)
     ds = mi.DirectionSample3f(scene, si=si_next, ref=si)
     em_pdf = scene.pdf_emitter_direction(si, ds, active)
     return dr.select(active, mis_weight(bs.pdf, em_pdf) * ds.emitter.eval(si_next, active), 0.0)
@@ -169,7 +176,7 @@ def sampled_emission(scene, si, bs, active):
 
 @dr.syntax
 def final_gather(scene, sampler, si, bsdf, contexts, Lin_own, n: int, min_distance: float,
-                 emission: bool, glossy: str, active):
+                 emission: bool, glossy: str, active, null: bool = False):
     """The mean over ``n`` diffuse-lobe rays of ``f cos / pdf x`` the radiance each one meets:
     the radiosity's outgoing diffuse radiance at its hit (``vertex_Lin`` x the hit's diffuse
     lobe), plus, with ``emission``, the emission met (the environment on a miss), MIS-weighted
@@ -184,7 +191,7 @@ def final_gather(scene, sampler, si, bsdf, contexts, Lin_own, n: int, min_distan
         bs, w = bsdf.sample(ctx_diffuse, si, sampler.next_1d(), sampler.next_2d(), active)
         on = active & (bs.pdf > 0)
         ray_g = si.spawn_ray(si.to_world(bs.wo))
-        si_g = scene.ray_intersect(ray_g, on)
+        si_g = intersect_past_null(scene, ray_g, on) if null else scene.ray_intersect(ray_g, on)
         far = on & si_g.is_valid() & (si_g.t >= min_distance)
         short = on & si_g.is_valid() & ~far
         Le = mi.Spectrum(0.0)
@@ -217,7 +224,7 @@ class DiscradIntegrator(SolutionIntegrator):
         """:func:`final_gather` with this integrator's settings."""
         return final_gather(scene, sampler, si, bsdf, contexts, Lin_own, self.gather,
                             float(self.gather_min_distance or 0.0), self.direct == "render",
-                            self.gather_glossy, active)
+                            self.gather_glossy, active, self.null_surfaces)
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
         self.bind(scene)
@@ -306,13 +313,14 @@ class DiscradIntegrator(SolutionIntegrator):
                 facet |= (depth == 0) & hit & facet_mask(si, facet_width * si.t + facet_offset)
             bsdf = si.bsdf(ray)
             # direct light: one emitter sample, weighted per lobe
-            L += beta * emitter_sample(scene, sampler, si, bsdf, contexts, hit)
+            L += beta * emitter_sample(scene, sampler, si, bsdf, contexts, hit,
+                                       self.null_surfaces)
             # diffuse part: the solution's indirect light + the emitter its direction meets
             bs_d, w_d = bsdf.sample(ctx_diffuse, si, sampler.next_1d(), sampler.next_2d(), hit)
             on_d = hit & (bs_d.pdf > 0)
             Lin_ind = incident(si, ray, on_d, indirect=True)
             at = on_d & chain_delta & (self.gather > 0)  # the final gather's hits
-            Lin = Lin_ind + sampled_emission(scene, si, bs_d, on_d & ~at)
+            Lin = Lin_ind + sampled_emission(scene, si, bs_d, on_d & ~at, self.null_surfaces)
             if self.gather > 0:
                 G = self.gather_at(scene, sampler, si, bsdf, (ctx_diffuse, ctx_traced), Lin_ind,
                                    at)

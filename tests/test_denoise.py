@@ -114,12 +114,16 @@ def test_the_second_headline_is_discrad_against_path_oidn():
 
 
 def test_render_denoise_writes_the_denoised_image(tmp_path):
+    """``--denoise`` (the default where pyoidn is installed) and ``--no-denoise``."""
     sol = tmp_path / "sol"
     r = CliRunner().invoke(main, ["solve", "cornell-box", "-o", str(sol), "--resolution", "12",
                                   "--sphere-radius", "2", "--quiet"])
     assert r.exit_code == 0, r.output
-    args = ["render", "cornell-box", "--solution", str(sol), "--res", "32x32", "--spp", "4"]
-    plain = CliRunner().invoke(main, [*args, "-o", str(tmp_path / "plain.exr"), "--json"])
+    # the radiosity's light (nearly noise-free at 4 spp): denoising keeps the image's mean
+    args = ["render", "cornell-box", "--solution", str(sol), "--res", "32x32", "--spp", "4",
+            "--direct", "radiosity", "--gather", "0"]
+    plain = CliRunner().invoke(main, [*args, "--no-denoise", "-o", str(tmp_path / "plain.exr"),
+                                      "--json"])
     assert plain.exit_code == 0, plain.output
     r = CliRunner().invoke(main, [*args, "--denoise", "-o", str(tmp_path / "d.exr"), "--json"])
     assert r.exit_code == 0, r.output

@@ -6,11 +6,15 @@ import time
 
 import click
 
+from ..render.denoise import denoiser_available
 from ..render.export import FORMATS
 from ..render.flythrough import AXES
-from ..render.images import DIRECT_LIGHT
+from ..render.images import DEFAULT_DIRECT, DEFAULT_GATHER, DEFAULT_SPP, DIRECT_LIGHT, PREVIEW_SPP
 from .app import Progress, UserError, emit
 from .options import SOLUTION_INTEGRATORS, json_option, parse_defines, scene_params
+
+#: Smallest film side denoised by default (a meter's one pixel has no neighbourhood to use)
+MIN_DENOISE_SIZE = 16
 
 
 @click.command("render")
@@ -19,18 +23,22 @@ from .options import SOLUTION_INTEGRATORS, json_option, parse_defines, scene_par
               help="Solution directory written by `discrad solve`.")
 @click.option("--integrator", type=click.Choice(SOLUTION_INTEGRATORS), default="discrad",
               show_default=True, help="The hybrid, or the Z-buffer preview.")
-@click.option("--spp", type=int, default=16, show_default=True)
+@click.option("--spp", type=int, default=None, help=f"Samples per pixel (default: {DEFAULT_SPP} "
+              f"for the hybrid, {PREVIEW_SPP} for the preview).")
 @click.option("--res", default=None, metavar="WxH", help="Image size (default: the scene's).")
 @click.option("--facets", is_flag=True, help="Draw the facet edges over the image.")
 @click.option("--max-depth", type=int, default=None, help="Hybrid: longest specular chain.")
-@click.option("--direct", type=click.Choice(DIRECT_LIGHT), default=DIRECT_LIGHT[0],
+@click.option("--direct", type=click.Choice(DIRECT_LIGHT), default=DEFAULT_DIRECT,
               show_default=True, help="Hybrid: direct light from the radiosity, or rendered per "
               "pixel (emitter sampling + MIS; the radiosity gives the indirect light).")
-@click.option("--gather", type=int, default=0, show_default=True, help="Hybrid: final-gather "
-              "rays per camera-visible diffuse point (0: none; the radiosity is then looked up "
-              "where they land; rays shorter than a voxel take the point's own radiance).")
-@click.option("--denoise", is_flag=True, help="Denoise the still with Intel Open Image Denoise "
-              "(pyoidn), guided by albedo and normal AOVs of the rendered scene.")
+@click.option("--gather", type=int, default=DEFAULT_GATHER, show_default=True,
+              help="Hybrid: final-gather "
+              "rays per camera-visible diffuse point (0: none: the point's own interpolated "
+              "radiance; N: the radiosity is looked up where the rays land).")
+@click.option("--denoise/--no-denoise", default=None, help="Denoise the still with Intel Open "
+              "Image Denoise (pyoidn), guided by albedo and normal AOVs of the rendered scene "
+              "(default: the hybrid's still is denoised when pyoidn is installed and the film "
+              "is at least 16 pixels on each side).")
 @click.option("--time", "time_budget", type=float, default=None, metavar="S",
               help="Spend about S seconds on the image (solution loading, probe renders, the "
               "render and, with --denoise, AOVs and denoising): the spp is chosen from a timed "
@@ -48,11 +56,15 @@ def render(ctx, scene, sol_dir, integrator, spp, res, facets, max_depth, direct,
     from ..render import images as R
     from ..scene.model import load_scene
 
+    hybrid = integrator == "discrad"
+    if spp is None:
+        spp = DEFAULT_SPP if hybrid else PREVIEW_SPP
     if spp < 1:
         raise UserError(f"--spp must be >= 1, got {spp}")
     if gather < 0:
         raise UserError(f"--gather must be >= 0, got {gather}")
-    if gather and integrator != "discrad":
+    explicit = ctx.get_parameter_source("gather") == click.core.ParameterSource.COMMANDLINE
+    if gather and not hybrid and explicit:
         raise UserError(f"--gather needs --integrator discrad, got {integrator}")
     if time_budget is not None:
         if not time_budget > 0 or time_budget == float("inf"):
@@ -62,12 +74,14 @@ def render(ctx, scene, sol_dir, integrator, spp, res, facets, max_depth, direct,
     t0 = time.perf_counter()
     model = load_scene(scene, **parse_defines(defines))
     load = time.perf_counter() - t0
-    hybrid = integrator == "discrad"
     r = R.render_solution(model, sol_dir, integrator, spp, R.parse_res(res), facets, seed,
                           max_depth, direct if hybrid else None, gather if hybrid else None,
                           time_budget=None if time_budget is None else time_budget - load,
-                          extra_cost=_denoise_cost if denoise else None)
+                          extra_cost=_denoise_cost if denoise is not False and hybrid
+                          and denoiser_available() else None)
     spp = r["spp"]
+    if denoise is None:  # auto: the hybrid's still, where the film is an image worth it
+        denoise = hybrid and min(r["resolution"]) >= MIN_DENOISE_SIZE and denoiser_available()
     seconds = {"load": load + r["seconds"]["load"], "render": r["seconds"]["render"]}
     if "probe" in r["seconds"]:
         seconds["probe"] = r["seconds"]["probe"]

@@ -35,6 +35,13 @@ AOV_INTEGRATOR = {"type": "aov", "aovs": "albedo:albedo,nn:sh_normal"}
 INSTALL_HINT = "pip install pyoidn (or the project's extra: pip install 'mitsuba-discrad[denoise]')"
 
 
+def denoiser_available() -> bool:
+    """Whether ``pyoidn`` can be imported (``discrad render`` then denoises by default)."""
+    import importlib.util
+
+    return importlib.util.find_spec("pyoidn") is not None
+
+
 def _pyoidn():
     """The ``pyoidn`` module, or a :class:`DiscradError` that says how to install it."""
     try:

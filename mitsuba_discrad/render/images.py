@@ -18,6 +18,14 @@ INTEGRATORS = {"discrad": "discrad", "preview": "discrad_preview", "path": "path
 #: The hybrid's ``direct`` parameter: the direct light from the radiosity (``vertex_Lin``), or
 #: rendered per pixel by emitter sampling + MIS, the radiosity giving the indirect light only.
 DIRECT_LIGHT = ("radiosity", "render")
+#: ``discrad render``'s defaults for the hybrid, chosen by measurement (benchmarks/defaults.py,
+#: results/defaults.json: direct light per pixel, one final-gather ray, 64 spp, denoised when
+#: pyoidn is installed, was the best of the modes against path + OIDN at equal time on the
+#: room and among the best on the Cornell box); the preview's spp
+DEFAULT_DIRECT = "render"
+DEFAULT_GATHER = 1
+DEFAULT_SPP = 64
+PREVIEW_SPP = 16
 #: The hybrid's short-gather-ray rule: a final-gather ray shorter than this many voxels of the
 #: solution (``c`` in ``t < c h``) takes the receiver's own incident radiance instead of the
 #: radiosity where it lands (contacts and corners, where the solution is only voxel-accurate).

@@ -3,9 +3,9 @@
 
 from __future__ import annotations
 
-#: the walkthrough figure's hybrid frames: ``discrad render``'s defaults (spp, direct, gather,
-#: denoise; tests/test_walkthrough.py keeps them equal to the command's)
-WALK_HYBRID = {"spp": 16, "direct": "radiosity", "gather": 0, "denoise": False}
+#: the walkthrough figure's hybrid frames: ``"defaults"``, ``discrad render``'s defaults at the
+#: time of the run (:func:`.walkthrough.render_defaults`), or a dict of spp, direct, gather, denoise
+WALK_HYBRID = "defaults"
 
 #: per-preset settings of each item
 CONFIG = {
