@@ -17,8 +17,10 @@ What it computes, per scene (sorted by name), at the scene's own film size (what
 * the solve with the defaults (what ``discrad solve`` does without flags): ``solve_scene`` with
   ``Params()``, then ``display_meshes`` with ``MeshParams()``; solve seconds are the wall time of
   both (scene loading excluded), with ``Result.seconds`` beside them;
-* the hybrid (``discrad``), bound in memory, at ``discrad render``'s default spp (16) and at 64
-  spp, and Mitsuba's ``path`` at 64 spp, all with seed 1000 (the reference uses seeds 0-15);
+* the hybrid (``discrad``), bound in memory, with ``discrad render``'s defaults (``--direct``,
+  ``--gather``, denoised when pyoidn is installed: ``--denoise``/``--no-denoise``) at 16 and at
+  64 spp (the command's default), and Mitsuba's ``path`` at 64 spp, all with seed 1000 (the
+  reference uses seeds 0-15);
   each render is timed after a warm-up render with another seed (the JIT compilation is not
   counted);
 * against the reference: ``brightness_ratio`` (mean over pixels and channels, hybrid / path),
@@ -51,11 +53,15 @@ sys.path.insert(0, str(ROOT))
 
 # importing the package chooses the variant and registers the integrators
 from mitsuba_discrad import load_scene  # noqa: E402
+from mitsuba_discrad.cli.render import MIN_DENOISE_SIZE  # noqa: E402
 from mitsuba_discrad.compare.metrics import brightness_ratio, reference_noise, relmse  # noqa: E402
 from mitsuba_discrad.compare.references import reference_image  # noqa: E402
 from mitsuba_discrad.display.meshes import MeshParams, display_meshes  # noqa: E402
 from mitsuba_discrad.files import write_json  # noqa: E402
+from mitsuba_discrad.render.denoise import denoiser_available  # noqa: E402
 from mitsuba_discrad.render.images import (  # noqa: E402
+    DEFAULT_DIRECT,
+    DEFAULT_GATHER,
     integrator_dict,
     make_sensor,
     render_image,
@@ -66,7 +72,7 @@ from mitsuba_discrad.scene.model import bundled_scenes  # noqa: E402
 from mitsuba_discrad.solution.format import Solution  # noqa: E402
 from mitsuba_discrad.solve.pipeline import Params, solve_scene  # noqa: E402
 
-DEFAULT_SPP = 16  # ``discrad render --spp`` default (cli/render.py)
+DEFAULT_SPP = 16  # the old ``discrad render --spp`` default, kept as a cheap second point
 EQUAL_SPP = 64
 SEED = 1000
 PASSES = 16
@@ -102,11 +108,21 @@ def solve_defaults(model):
         "display_faces": int(sum(len(m.F) for m in meshes))}
 
 
-def hybrid(model, sol, spp: int, direct: str | None = None) -> tuple[np.ndarray, float]:
-    """The hybrid at the scene's film size: (image, seconds of a warm render)."""
-    render_solution(model, sol, "discrad", spp, None, seed=SEED + 1, direct=direct)  # warm-up
-    r = render_solution(model, sol, "discrad", spp, None, seed=SEED, direct=direct)
-    return r["image"], r["seconds"]["render"]
+def hybrid(model, sol, spp: int, args) -> tuple[np.ndarray, float]:
+    """The hybrid at the scene's film size with ``discrad render``'s settings (``args``: direct,
+    gather, denoise): (image, seconds of a warm render, AOVs and denoiser included)."""
+    kw = {"direct": args.direct, "gather": args.gather}
+    render_solution(model, sol, "discrad", spp, None, seed=SEED + 1, **kw)  # warm-up (JIT)
+    r = render_solution(model, sol, "discrad", spp, None, seed=SEED, **kw)
+    img, secs = r["image"], r["seconds"]["render"]
+    if args.denoise and min(img.shape[:2]) >= MIN_DENOISE_SIZE:
+        from mitsuba_discrad.render.denoise import denoise_still
+
+        sensor = make_sensor(model.mi_scene, None, spp, SEED)
+        denoise_still(r["scene"], sensor, img, spp, SEED)  # warm-up (AOV kernel, OIDN)
+        d = denoise_still(r["scene"], sensor, img, spp, SEED)
+        img, secs = d["image"], secs + d["seconds"]["aovs"] + d["seconds"]["denoise"]
+    return img, secs
 
 
 def path(model, spp: int) -> tuple[np.ndarray, float]:
@@ -152,7 +168,7 @@ def run_scene(name: str, args, images: Path) -> dict:
                          "relmse_noise": reference_noise(ref["image"], ref["variance"])},
            "hybrid": {}, "path": {}}
     for spp in (DEFAULT_SPP, EQUAL_SPP):
-        img, secs = hybrid(model, sol, spp, args.direct)
+        img, secs = hybrid(model, sol, spp, args)
         rec["hybrid"][str(spp)] = dict(compare(img, ref), seconds=secs)
         write_images(img, images / f"{name}-discrad-{spp:03d}.exr")
     img, secs = path(model, EQUAL_SPP)
@@ -196,11 +212,18 @@ def main(argv=None):
                     help="Reference samples in all (spp x pixels).")
     ap.add_argument("--quick", action="store_true", help="Smoke run: 2^22 reference samples, "
                     "results not written unless --out is given.")
-    ap.add_argument("--direct", default=None, help="The hybrid's direct light (radiosity | "
-                    "render; default: the integrator's default).")
+    ap.add_argument("--direct", default=DEFAULT_DIRECT, help="The hybrid's direct light "
+                    f"(radiosity | render; default: discrad render's, {DEFAULT_DIRECT}).")
+    ap.add_argument("--gather", type=int, default=DEFAULT_GATHER,
+                    help=f"Final-gather rays (default: discrad render's, {DEFAULT_GATHER}).")
+    ap.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=None,
+                    help="Denoise the hybrid's still (default: as discrad render, when pyoidn "
+                    "is installed).")
     ap.add_argument("--out", default=None, help=f"Results JSON (default {DEFAULT_OUT}).")
     ap.add_argument("--images", default=str(ROOT / "out" / "bundled_scenes"))
     args = ap.parse_args(argv)
+    if args.denoise is None:
+        args.denoise = denoiser_available()
     if args.quick:
         args.ref_samples = 2.0**22
     out = Path(args.out) if args.out else (None if args.quick else DEFAULT_OUT)
@@ -218,6 +241,7 @@ def main(argv=None):
                        "load_after": os.getloadavg()},
            "settings": {"params": asdict(Params()), "mesh_params": asdict(MeshParams()),
                         "default_spp": DEFAULT_SPP, "equal_spp": EQUAL_SPP, "seed": SEED,
+                        "direct": args.direct, "gather": args.gather, "denoise": args.denoise,
                         "ref_samples": args.ref_samples, "epsilon": 0.01,
                         "brightness_tolerance": BRIGHTNESS_TOL},
            "scenes": scenes, "passed": [n for n, r in scenes.items() if r["verdict"]["pass"]],

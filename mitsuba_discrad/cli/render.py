@@ -9,7 +9,16 @@ import click
 from ..render.denoise import denoiser_available
 from ..render.export import FORMATS
 from ..render.flythrough import AXES
-from ..render.images import DEFAULT_DIRECT, DEFAULT_GATHER, DEFAULT_SPP, DIRECT_LIGHT, PREVIEW_SPP
+from ..render.images import (
+    DEFAULT_DIRECT,
+    DEFAULT_GATHER,
+    DEFAULT_SPP,
+    DIRECT_LIGHT,
+    PREVIEW_SPP,
+    WALK_DIRECT,
+    WALK_GATHER,
+    WALK_SPP,
+)
 from .app import Progress, UserError, emit
 from .options import SOLUTION_INTEGRATORS, json_option, parse_defines, scene_params
 
@@ -130,9 +139,15 @@ def _denoise_cost(scene, sensor_at) -> tuple:
               help="Frames of the orbit (360 / FRAMES degrees each).")
 @click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Directory for frame_000.png, frame_001.png, ...")
-@click.option("--integrator", type=click.Choice(SOLUTION_INTEGRATORS), default="preview",
+@click.option("--integrator", type=click.Choice(SOLUTION_INTEGRATORS), default="discrad",
               show_default=True, help="The hybrid, or the Z-buffer preview.")
-@click.option("--spp", type=int, default=4, show_default=True)
+@click.option("--spp", type=int, default=None, help=f"Samples per pixel (default: {WALK_SPP} "
+              f"for the hybrid, 4 for the preview).")
+@click.option("--direct", type=click.Choice(DIRECT_LIGHT), default=WALK_DIRECT,
+              show_default=True, help="Hybrid: direct light from the radiosity (cheapest per "
+              "frame), or rendered per pixel.")
+@click.option("--gather", type=int, default=WALK_GATHER, show_default=True,
+              help="Hybrid: final-gather rays per camera-visible diffuse point.")
 @click.option("--res", default=None, metavar="WxH", help="Image size (default: the scene's).")
 @click.option("--axis", type=click.Choice(AXES), default="up", show_default=True,
               help="Orbit about the camera's up vector or world +y, through the bbox centre.")
@@ -144,8 +159,8 @@ def _denoise_cost(scene, sensor_at) -> tuple:
 @scene_params
 @json_option
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def flythrough(scene, sol_dir, frames, out_dir, integrator, spp, res, axis, distance, facets,
-               exr, seed, defines, as_json, quiet):
+def flythrough(scene, sol_dir, frames, out_dir, integrator, spp, direct, gather, res, axis,
+               distance, facets, exr, seed, defines, as_json, quiet):
     """Orbit the camera around SCENE and render every frame from ONE solution."""
     from ..render import flythrough as FT
     from ..render import images as R
@@ -153,14 +168,21 @@ def flythrough(scene, sol_dir, frames, out_dir, integrator, spp, res, axis, dist
 
     if frames < 1:
         raise UserError(f"--frames must be >= 1, got {frames}")
+    hybrid = integrator == "discrad"
+    if spp is None:
+        spp = WALK_SPP if hybrid else 4
     if spp < 1:
         raise UserError(f"--spp must be >= 1, got {spp}")
+    if gather < 0:
+        raise UserError(f"--gather must be >= 0, got {gather}")
     model = load_scene(scene, **parse_defines(defines))
     with Progress(enabled=not quiet) as prog:
         prog.stage(f"flythrough ({integrator})", frames)
         info = FT.render_orbit(model, sol_dir, out_dir, frames, integrator, spp,
                                R.parse_res(res), axis, distance, seed, exr, facets,
-                               progress=lambda i, s: prog.advance(1, s=float(s)))
+                               progress=lambda i, s: prog.advance(1, s=float(s)),
+                               direct=direct if hybrid else None,
+                               gather=gather if hybrid else None)
 
     def human(o):
         click.echo(f"{o['frames']} frames {o['resolution'][0]}x{o['resolution'][1]}, "

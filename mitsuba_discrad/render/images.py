@@ -26,6 +26,12 @@ DEFAULT_DIRECT = "render"
 DEFAULT_GATHER = 1
 DEFAULT_SPP = 64
 PREVIEW_SPP = 16
+#: ``discrad flythrough``'s hybrid defaults (a walkthrough: many frames from one solve): the
+#: radiosity's light as is, 64 spp, no per-frame denoiser (reports/figure-walkthrough: cheaper
+#: per frame than rendering the direct light, which wins on a still but not over 30 frames)
+WALK_DIRECT = "radiosity"
+WALK_GATHER = 0
+WALK_SPP = 64
 #: The hybrid's short-gather-ray rule: a final-gather ray shorter than this many voxels of the
 #: solution (``c`` in ``t < c h``) takes the receiver's own incident radiance instead of the
 #: radiosity where it lands (contacts and corners, where the solution is only voxel-accurate).

@@ -13,9 +13,10 @@ figure measures both on one camera path through the scene, for ``N`` in ``cfg["f
   orbit: a closed room (a Cornell box) seen from all round is seen from behind its walls;
 * discrad: ONE default solve (``solve_scene(model, Params())``, display meshes with
   ``MeshParams()``, the in-memory solution; kernels compiled by an untimed tiny solve first),
-  timed; every frame rendered by the hybrid with ``discrad render``'s defaults at the time of the
-  run (:func:`render_defaults`; ``cfg["hybrid"]`` may name spp, ``direct``, ``gather``,
-  ``denoise`` instead; a test keeps :func:`render_defaults` equal to the command's), timed
+  timed; every frame rendered by the hybrid with ``discrad flythrough``'s defaults at the time
+  of the run (:func:`walk_defaults`; ``cfg["hybrid"]`` may say ``"render-defaults"``, those of
+  ``discrad render`` for a still, :func:`render_defaults`, or name spp, ``direct``, ``gather``,
+  ``denoise``; a test keeps :func:`render_defaults` equal to the command's), timed
   warm (one untimed 1-spp render compiles the kernels); ``total(N) = solve + sum of the N
   frames``;
 * path and path + OIDN (``path`` at ``spp``, albedo and normal AOVs, OIDN; all timed) on a spp
@@ -54,6 +55,16 @@ def render_defaults() -> dict:
 
     return {"spp": R.DEFAULT_SPP, "direct": R.DEFAULT_DIRECT, "gather": R.DEFAULT_GATHER,
             "denoise": bool(denoiser_available())}
+
+
+def walk_defaults() -> dict:
+    """``discrad flythrough``'s hybrid defaults (the walkthrough's own: one solve, many frames):
+    spp, ``direct``, ``gather`` (:data:`~mitsuba_discrad.render.images.WALK_SPP`, ...), no
+    per-frame denoiser."""
+    from ...render import images as R
+
+    return {"spp": R.WALK_SPP, "direct": R.WALK_DIRECT, "gather": R.WALK_GATHER,
+            "denoise": False}
 
 
 def walk_poses(to_world, centre, frames: int, degrees: float = 24.0, dolly: float = 0.25,
@@ -249,7 +260,8 @@ def compute_walkthrough(out: Path, cfg: dict, base: dict) -> dict:
     refs = [view_reference(model, M, res, cfg["ref_spp"]) for M in views]
     ref_s = time.perf_counter() - t0
     sol, solve_s, summary = _solve(model)
-    hybrid = render_defaults() if cfg["hybrid"] == "defaults" else dict(cfg["hybrid"])
+    hybrid = walk_defaults() if cfg["hybrid"] == "defaults" else \
+        render_defaults() if cfg["hybrid"] == "render-defaults" else dict(cfg["hybrid"])
     frame, load_s = _hybrid(model, sol, hybrid)
     per_view = []
     for j, (M, ref) in enumerate(zip(views, refs, strict=True)):
@@ -349,7 +361,8 @@ def verdict_walkthrough(d: dict) -> str:
     n30 = next((r for r in rows if r["frames"] == 30), None)
     head = (f"One default solve ({d['solve_seconds']:.1f} s) and N hybrid frames "
             f"({h['spp']} spp, direct {h['direct']}, gather {h['gather']}, "
-            f"{'denoised' if h['denoise'] else 'not denoised'}: `discrad render`'s defaults) "
+            f"{'denoised' if h['denoise'] else 'not denoised'}: `discrad flythrough`'s "
+            f"defaults) "
             f"against N path and N path + OIDN frames at the same total wall time, "
             f"{d['scene']} {d['resolution'][0]}x{d['resolution'][1]}. relMSE: the mean over "
             f"k = {len(d['views'])} views evenly spread along the camera path, whatever N (a "

@@ -1,0 +1,116 @@
+#!/usr/bin/env python
+"""Which defaults should ``discrad solve`` + ``discrad render`` have?  Issue 13's choice by
+measurement.  A script, not a test.
+
+Usage (from the repository root)::
+
+    .venv/bin/python benchmarks/defaults.py                          # cornell-box and room
+    .venv/bin/python benchmarks/defaults.py --scenes cornell-box --resolutions 32 48
+
+What it computes, per scene, at 256x256 (the metrics, the references and the path / path + OIDN
+ladders are those of :mod:`render_modes`, imported from it):
+
+* for each solve resolution (``--resolutions``; the rest of ``Params()`` / ``MeshParams()`` are
+  the defaults): the solve + display meshes, timed (wall, scene loading excluded);
+* for each render configuration of :data:`CONFIGS` (the hybrid's ``direct``, ``gather``, spp,
+  OIDN or not) on that solution: the warm render (+ AOVs + denoiser) seconds and its relMSE less
+  the reference noise, blurred relMSE, brightness;
+* path and path + OIDN at the same total wall time (solve + render), interpolated on their spp
+  ladders (log-log): the ratios ``peer / hybrid`` (> 1: the hybrid wins).
+
+Results: ``benchmarks/results/defaults.json`` and a markdown table on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import render_modes as rm  # noqa: E402
+
+from mitsuba_discrad import load_scene  # noqa: E402
+from mitsuba_discrad.display.meshes import MeshParams, display_meshes  # noqa: E402
+from mitsuba_discrad.files import write_json  # noqa: E402
+from mitsuba_discrad.solution.binding import substitute  # noqa: E402
+from mitsuba_discrad.solution.format import Solution  # noqa: E402
+from mitsuba_discrad.solve.pipeline import Params, solve_scene  # noqa: E402
+
+#: (direct, gather, spp, denoise)
+CONFIGS = [("radiosity", 0, 16, False), ("radiosity", 0, 64, True), ("render", 0, 64, True),
+           ("render", 1, 64, True), ("render", 4, 16, True), ("render", 4, 64, True)]
+DEFAULT_OUT = ROOT / "benchmarks" / "results" / "defaults.json"
+
+
+def solve_at(model, resolution: int):
+    t0 = time.perf_counter()
+    result = solve_scene(model, Params(resolution=resolution))
+    meshes = display_meshes(result, MeshParams())
+    sol = Solution.from_result(result, meshes, MeshParams())
+    return sol, time.perf_counter() - t0
+
+
+def run_scene(name: str, args) -> dict:
+    model = load_scene(name)
+    ref = rm.load_reference(model, rm.RES, args.ref_samples)
+    rm.log(f"[{name}] path ladder")
+    ladders = rm.path_ladder(model, ref, None, rm.PATH_SPP)
+    out = {"reference_noise": ref["noise"], "path": ladders["path"],
+           "path-oidn": ladders["path-oidn"], "runs": []}
+    for res in args.resolutions:
+        solve_at(model, res)  # warm-up: kernels compiled once per process
+        sol, solve_s = solve_at(model, res)
+        scene = substitute(model, sol)
+        for direct, gather, spp, dn in CONFIGS:
+            img, secs = rm.hybrid_run(model, scene, sol, direct, gather, spp, dn)
+            rec = dict(rm.metrics(img, ref, None), seconds=secs)
+            rec.update(rm.equal_time(rec, ladders, solve_s))
+            rec.update(resolution=res, solve_seconds=solve_s, direct=direct, gather=gather,
+                       spp=spp, denoise=dn)
+            out["runs"].append(rec)
+            rm.log(f"  r{res} {direct} g{gather} {spp}spp dn={dn}: solve {solve_s:.2f}s "
+                   f"render {secs:.2f}s relMSE {rec['relmse_vs_truth']:.2e} "
+                   f"x path {rec['ratio_path_relmse_vs_truth']:.2f} "
+                   f"x path+OIDN {rec['ratio_path-oidn_relmse_vs_truth']:.2f} "
+                   f"blurred x path {rec['ratio_path_blurred_relmse']:.2f}")
+    return out
+
+
+def table(scenes: dict) -> str:
+    rows = ["| scene | res | direct | gather | spp | OIDN | solve s | render s | relMSE | "
+            "brightness | x path | x path+OIDN | blurred x path |", "|" + "---|" * 13]
+    for name, s in scenes.items():
+        for r in s["runs"]:
+            rows.append(f"| {name} | {r['resolution']} | {r['direct']} | {r['gather']} | "
+                        f"{r['spp']} | {'yes' if r['denoise'] else 'no'} | "
+                        f"{r['solve_seconds']:.2f} | {r['seconds']:.2f} | "
+                        f"{r['relmse_vs_truth']:.2e} | {r['brightness']:.3f} | "
+                        f"{r['ratio_path_relmse_vs_truth']:.2f} | "
+                        f"{r['ratio_path-oidn_relmse_vs_truth']:.2f} | "
+                        f"{r['ratio_path_blurred_relmse']:.2f} |")
+    return "\n".join(rows)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", nargs="*", default=["cornell-box", "room"])
+    ap.add_argument("--resolutions", nargs="*", type=int, default=[24, 32, 48, 64])
+    ap.add_argument("--ref-samples", type=float, default=2.0**27)
+    ap.add_argument("--out", default=str(DEFAULT_OUT))
+    args = ap.parse_args(argv)
+    scenes = {name: run_scene(name, args) for name in args.scenes}
+    machine = {"cpus": os.cpu_count(), "platform": platform.platform(),
+               "load_average": os.getloadavg()}
+    write_json({"machine": machine, "configs": CONFIGS, "scenes": scenes}, args.out)
+    print(table(scenes))
+
+
+if __name__ == "__main__":
+    main()
