@@ -22,6 +22,8 @@ from mitsuba_discrad.solution.format import (
     ATTR_LIN_BACK,
     ATTR_LIN_IND,
     ATTR_LIN_IND_BACK,
+    ATTR_LIN_SPEC,
+    ATTR_LIN_SPEC_BACK,
 )
 
 PARAMS = ("solution", "max_depth", "glossy", "facets", "facet_width", "hide_emitters",
@@ -152,11 +154,14 @@ def facet_mask(si, width_world):
     return is_mesh & (d < width_world)
 
 
-def incident(si, ray, active, indirect: bool = False):
+def incident(si, ray, active, indirect: bool = False, specular: bool = False):
     """Interpolated incident radiance of the side of the surface the ray hit; with
-    ``indirect``, its indirect part (``vertex_LinInd``: no emitters, no environment)."""
-    front, back_name = (ATTR_LIN_IND, ATTR_LIN_IND_BACK) if indirect else (ATTR_LIN,
-                                                                          ATTR_LIN_BACK)
+    ``indirect``, its indirect part (``vertex_LinInd``: no emitters, no environment); with
+    ``specular``, the part of that which came through specular chains (``vertex_LinSpec``:
+    the specular links and the caustic photons)."""
+    front, back_name = ((ATTR_LIN_SPEC, ATTR_LIN_SPEC_BACK) if specular else
+                        (ATTR_LIN_IND, ATTR_LIN_IND_BACK) if indirect else
+                        (ATTR_LIN, ATTR_LIN_BACK))
     back = dr.dot(si.n, ray.d) > 0
     front_val = si.shape.eval_attribute_3(front, si, active & ~back)
     back_val = si.shape.eval_attribute_3(back_name, si, active & back)
@@ -170,15 +175,19 @@ def mis_weight(pdf_a, pdf_b):
     return dr.select(dr.isfinite(w), w, 0.0)
 
 
-def check_indirect(scene) -> None:
+def check_indirect(scene, gather: bool = False) -> None:
     """Refuse a scene whose solved meshes carry ``vertex_Lin`` but not ``vertex_LinInd``
-    (a solution written before ``direct=render``), which ``direct=render`` and ``gather`` need."""
+    (a solution written before ``direct=render``), which ``direct=render`` and ``gather`` need,
+    or, with ``gather``, not ``vertex_LinSpec``."""
+    need = (ATTR_LIN_IND, ATTR_LIN_SPEC) if gather else (ATTR_LIN_IND,)
     old = [sh.id() for sh in scene.shapes()
-           if sh.is_mesh() and sh.has_attribute(ATTR_LIN) and not sh.has_attribute(ATTR_LIN_IND)]
+           if sh.is_mesh() and sh.has_attribute(ATTR_LIN)
+           and not all(sh.has_attribute(a) for a in need)]
     if old:
         raise SolutionError(f"discrad integrator: direct='render' and gather need the indirect "
                             f"incident "
-                            f"radiance ({ATTR_LIN_IND}), which the meshes {old[:5]} have not: the "
+                            f"radiance ({', '.join(need)}), which the meshes {old[:5]} have not: "
+                            f"the "
                             f"solution was written by an older mitsuba-discrad; solve again")
 
 
@@ -213,7 +222,7 @@ class SolutionIntegrator(mi.SamplingIntegrator):
         if self.solution:
             attach(scene, self.solution)
         if self.direct == "render" or self.gather:
-            check_indirect(scene)
+            check_indirect(scene, bool(self.gather))
         if self.gather and self.gather_min_distance is None:
             if not self.solution:
                 raise SolutionError("discrad integrator: gather > 0 needs gather_min_distance "

@@ -175,16 +175,21 @@ def sampled_emission(scene, si, bs, active, null: bool = False):
 
 
 @dr.syntax
-def final_gather(scene, sampler, si, bsdf, contexts, Lin_own, n: int, min_distance: float,
-                 emission: bool, glossy: str, active, null: bool = False):
+def final_gather(scene, sampler, si, bsdf, contexts, Lin_own, Lin_spec, n: int,
+                 min_distance: float, emission: bool, glossy: str, active, null: bool = False):
     """The mean over ``n`` diffuse-lobe rays of ``f cos / pdf x`` the radiance each one meets:
     the radiosity's outgoing diffuse radiance at its hit (``vertex_Lin`` x the hit's diffuse
     lobe), plus, with ``emission``, the emission met (the environment on a miss), MIS-weighted
-    against emitter sampling; the receiver's own indirect incident radiance ``Lin_own`` for a
-    hit nearer than ``min_distance``; with ``glossy == "receiver"``, ``Lin_own`` x the hit's
-    traced lobes' albedo.  Without ``emission`` it is the indirect light only."""
+    against emitter sampling; the receiver's own indirect incident radiance less its
+    specular-chain part (``Lin_own - Lin_spec``) for a hit nearer than ``min_distance``; with
+    ``glossy == "receiver"``, that x a glossy hit's traced lobes' albedo.  A purely specular hit
+    gathers nothing: the light through specular chains is the receiver's ``Lin_spec`` (specular
+    links and caustic photons, which gather rays cannot follow to the light), added once,
+    weighted by the rays' mean diffuse weight.  Without ``emission`` it is the indirect light
+    only."""
     ctx_diffuse, ctx_traced = contexts
     G = mi.Spectrum(0.0)
+    W = mi.Spectrum(0.0)  # the diffuse lobe's weight, summed: it weights Lin_spec
     k = mi.UInt32(0)
     active = mi.Bool(active)
     while dr.hint(active, max_iterations=-1, label="discrad final gather"):
@@ -203,13 +208,18 @@ def final_gather(scene, sampler, si, bsdf, contexts, Lin_own, n: int, min_distan
         bs_h, w_h = bsdf_g.sample(ctx_diffuse, si_g, sampler.next_1d(), sampler.next_2d(), far)
         Lo = dr.select(far & (bs_h.pdf > 0), w_h * incident(si_g, ray_g, far), 0.0)
         if glossy == "receiver":
+            # a glossy hit (its light is in the radiosity's elements): the receiver's own
+            # light x its lobe's albedo; a purely specular hit gathers nothing here: what
+            # comes through specular chains is Lin_spec, added once below
+            glossy_hit = far & mi.has_flag(bsdf_g.flags(), mi.BSDFFlags.Glossy)
             bs_t, w_t = bsdf_g.sample(ctx_traced, si_g, sampler.next_1d(), sampler.next_2d(),
-                                      far)
-            Lo += dr.select(far & (bs_t.pdf > 0), w_t * Lin_own, 0.0)
-        G += dr.select(on, w * (dr.select(short, Lin_own, Lo) + Le), 0.0)
+                                      glossy_hit)
+            Lo += dr.select(glossy_hit & (bs_t.pdf > 0), w_t * (Lin_own - Lin_spec), 0.0)
+        G += dr.select(on, w * (dr.select(short, Lin_own - Lin_spec, Lo) + Le), 0.0)
+        W += dr.select(on, w, 0.0)
         k += 1
         active &= k < n
-    return G / n
+    return (G + W * Lin_spec) / n
 
 
 class DiscradIntegrator(SolutionIntegrator):
@@ -220,9 +230,11 @@ class DiscradIntegrator(SolutionIntegrator):
         self.max_depth = self.params["max_depth"]
         self.glossy = self.params["glossy"]
 
-    def gather_at(self, scene, sampler, si, bsdf, contexts, Lin_own, active):
-        """:func:`final_gather` with this integrator's settings."""
-        return final_gather(scene, sampler, si, bsdf, contexts, Lin_own, self.gather,
+    def gather_at(self, scene, sampler, si, bsdf, contexts, Lin_own, active, ray):
+        """:func:`final_gather` with this integrator's settings (``Lin_own``: the receiver's
+        indirect incident radiance; its specular-chain part is read here)."""
+        Lin_spec = incident(si, ray, active, specular=True)
+        return final_gather(scene, sampler, si, bsdf, contexts, Lin_own, Lin_spec, self.gather,
                             float(self.gather_min_distance or 0.0), self.direct == "render",
                             self.gather_glossy, active, self.null_surfaces)
 
@@ -265,7 +277,7 @@ class DiscradIntegrator(SolutionIntegrator):
                 at = on_d & prev_delta
                 Lin_ind = incident(si, ray, at, indirect=True)
                 G = self.gather_at(scene, sampler, si, bsdf, (ctx_diffuse, ctx_traced), Lin_ind,
-                                   at)
+                                   at, ray)
                 L += dr.select(at, beta * (w_d * (Lin - Lin_ind) + G),
                                dr.select(on_d, beta * w_d * Lin, 0.0))
             else:
@@ -323,7 +335,7 @@ class DiscradIntegrator(SolutionIntegrator):
             Lin = Lin_ind + sampled_emission(scene, si, bs_d, on_d & ~at, self.null_surfaces)
             if self.gather > 0:
                 G = self.gather_at(scene, sampler, si, bsdf, (ctx_diffuse, ctx_traced), Lin_ind,
-                                   at)
+                                   at, ray)
                 L += dr.select(at, beta * G, dr.select(on_d, beta * w_d * Lin, 0.0))
             else:
                 L += dr.select(on_d, beta * w_d * Lin, 0.0)

@@ -85,6 +85,8 @@ class DisplayMesh:
     normals: np.ndarray | None = None  # (n, 3) unit shading normals (when the shape has them)
     Lin_ind: np.ndarray | None = None  # (n, 3) indirect part of Lin (None: not computed)
     Lin_ind_back: np.ndarray | None = None  # (n, 3) same, on the back side (two-sided shapes)
+    Lin_spec: np.ndarray | None = None  # (n, 3) part of Lin_ind through specular chains
+    Lin_spec_back: np.ndarray | None = None  # (n, 3) same, on the back side
 
 
 def display_meshes(result, params: MeshParams | None = None, progress=None) -> list[DisplayMesh]:
@@ -157,7 +159,8 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
         out.append(DisplayMesh(shape.id, np.asarray(V, np.float64), np.asarray(F, np.int64),
                                vals[:, :3], vals[:, 3:6], stats,
                                back[:, 3:6] if back is not None else None, uv, normals,
-                               vals[:, 6:9], back[:, 6:9] if back is not None else None))
+                               vals[:, 6:9], back[:, 6:9] if back is not None else None,
+                               vals[:, 9:12], back[:, 9:12] if back is not None else None))
         if progress:
             progress(shape.id)
     return out
@@ -165,7 +168,7 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
 
 def _values(result, keep, index, params: MeshParams):
     """The caustic map (None: none, or ``caustics="elements"``), the vertex index and the
-    vertex values ``[L, Lin, Lin_ind]`` (with a map: without the elements' caustic, plus
+    vertex values ``[L, Lin, Lin_ind, Lin_spec]`` (with a map: without the elements' caustic, plus
     ``rho``; the map's :class:`.caustic_map.CausticIndex` adds it back at the query points).
 
     The subdivision's first stage sees the elements' values (caustic included, at the voxel
@@ -177,13 +180,14 @@ def _values(result, keep, index, params: MeshParams):
         raise ParameterError("caustics", params.caustics, f"{params.caustics!r} is not "
                              f"allowed; allowed: {', '.join(CAUSTIC_MODES)}")
     L, Lin, Lin_ind = result.L[keep], result.Lin[keep], result.Lin_ind[keep]
+    Lin_spec = result.Lin_spec[keep]
     cmap = (caustic_map(result, params.caustic_neighbours) if params.caustics == "map"
             else None)
     if cmap is None:
-        return None, index, np.concatenate([L, Lin, Lin_ind], axis=1)
+        return None, index, np.concatenate([L, Lin, Lin_ind, Lin_spec], axis=1)
     Hc, rho = result.H_caustic[keep], result.elements.rho[keep]
-    both = np.concatenate([L - rho * Hc, Lin - Hc, Lin_ind - Hc, rho], axis=1)
-    return cmap, CausticIndex(index, cmap, ("L", "Lin", "Lin", "rho")), both
+    both = np.concatenate([L - rho * Hc, Lin - Hc, Lin_ind - Hc, Lin_spec - Hc, rho], axis=1)
+    return cmap, CausticIndex(index, cmap, ("L", "Lin", "Lin", "Lin", "rho")), both
 
 
 def _refine_caustic(V, F, origin, si, shape, cmap, params: MeshParams, scale, stats):

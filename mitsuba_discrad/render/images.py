@@ -361,7 +361,8 @@ def fit_budget(scene, integrator: dict, src_scene, res, seed: int, seconds: floa
 def check_indirect(solution, param: str = "direct") -> None:
     """Refuse ``direct="render"`` (``param="direct"``) or a final gather (``"gather"``) for a
     solution whose meshes lack the indirect incident radiance (written before it existed)."""
-    if any(m.Lin_ind is None for m in solution.meshes):
+    if any(m.Lin_ind is None or (param == "gather" and getattr(m, "Lin_spec", None) is None)
+           for m in solution.meshes):
         where = f" in {solution.path}" if solution.path is not None else ""
         what = "{direct} render needs" if param == "direct" else "{gather} > 0 needs"
         raise ParameterError(param, "render" if param == "direct" else "gather", template=(

@@ -51,6 +51,8 @@ ATTR_LIN_BACK = "vertex_LinBack"  # the same on the back side (zero for one-side
 ATTR_L = "vertex_color"  # outgoing radiance L (emission included), for viewers and exports
 ATTR_LIN_IND = "vertex_LinInd"  # the indirect part of vertex_Lin (no emitters), front side
 ATTR_LIN_IND_BACK = "vertex_LinIndBack"  # the same on the back side (zero for one-sided shapes)
+ATTR_LIN_SPEC = "vertex_LinSpec"  # the part of vertex_LinInd through specular chains, front
+ATTR_LIN_SPEC_BACK = "vertex_LinSpecBack"  # the same on the back side
 
 
 @dataclass
@@ -271,6 +273,7 @@ def read_ply(path, mesh_id: str, stats: dict | None = None) -> DisplayMesh:
 
     back = attr(ATTR_LIN_BACK)
     ind, ind_back = attr(ATTR_LIN_IND, True), attr(ATTR_LIN_IND_BACK, True)
+    spec, spec_back = attr(ATTR_LIN_SPEC, True), attr(ATTR_LIN_SPEC_BACK, True)
     uv = (np.array(m.vertex_texcoords_buffer(), dtype=np.float64).reshape(-1, 2)
           if m.has_vertex_texcoords() else None)
     normals = (np.array(m.vertex_normals_buffer(), dtype=np.float64).reshape(-1, 3)
@@ -278,7 +281,8 @@ def read_ply(path, mesh_id: str, stats: dict | None = None) -> DisplayMesh:
     two_sided = bool(np.any(back))  # Lin_ind <= Lin: a zero back has a zero indirect part
     return DisplayMesh(mesh_id, V, F, attr(ATTR_L), attr(ATTR_LIN), dict(stats or {}),
                        back if two_sided else None, uv, normals, ind,
-                       ind_back if two_sided else None)
+                       ind_back if two_sided else None, spec,
+                       spec_back if two_sided else None)
 
 
 def _ply_has_normals(path) -> bool:
@@ -330,7 +334,8 @@ def mesh_shape(mesh, bsdf=None, emitter=None):
 def radiance_attributes(mesh) -> list:
     """``[(attribute name, (n, 3) values)]`` of a display mesh, as files and bound meshes carry
     them: ``Lin``, ``L``, ``Lin_back`` (zero for a one-sided shape) and, when the mesh has it,
-    ``Lin_ind`` and ``Lin_ind_back`` (zero for a one-sided shape)."""
+    ``Lin_ind`` and ``Lin_ind_back`` (zero for a one-sided shape), ``Lin_spec`` and
+    ``Lin_spec_back``."""
     back = mesh.Lin_back if mesh.Lin_back is not None else np.zeros_like(mesh.Lin)
     out = [(ATTR_LIN, mesh.Lin), (ATTR_L, mesh.L), (ATTR_LIN_BACK, back)]
     ind = getattr(mesh, "Lin_ind", None)
@@ -338,4 +343,10 @@ def radiance_attributes(mesh) -> list:
         ind_back = getattr(mesh, "Lin_ind_back", None)
         out += [(ATTR_LIN_IND, ind),
                 (ATTR_LIN_IND_BACK, ind_back if ind_back is not None else np.zeros_like(ind))]
+    spec = getattr(mesh, "Lin_spec", None)
+    if spec is not None:
+        spec_back = getattr(mesh, "Lin_spec_back", None)
+        out += [(ATTR_LIN_SPEC, spec),
+                (ATTR_LIN_SPEC_BACK, spec_back if spec_back is not None else
+                 np.zeros_like(spec))]
     return out

@@ -149,6 +149,15 @@ class Result:
         ind = self.transport.gather(self.L - self.elements.E)
         return ind if self.H_caustic is None else ind + self.H_caustic
 
+    @property
+    def Lin_spec(self) -> np.ndarray:
+        """The part of :attr:`Lin_ind` that arrives through specular chains, (n, 3): the
+        specular links' reflected light (``F S (L - E)``) and the caustic photons'
+        ``H_caustic``.  A final gather, whose rays cannot follow those chains to the light,
+        takes it as it is and gathers the rest."""
+        spec = self.transport.gather_links(self.L - self.elements.E)
+        return spec if self.H_caustic is None else spec + self.H_caustic
+
     def shape_means(self) -> list[dict]:
         """Area-weighted mean outgoing radiance of each shape's front side."""
         m = self.elements.shape_mean(self.L, side=0)

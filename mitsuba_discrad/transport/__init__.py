@@ -70,6 +70,14 @@ class Transport:
                 x = x + np.stack([S_c @ L[:, c] for c, S_c in enumerate(self.S)], 1)
         return x if self.F is None else self.F @ x
 
+    def gather_links(self, L: np.ndarray) -> np.ndarray:
+        """The part of :meth:`gather` that comes through specular chains, ``S L`` (``F (S
+        L)`` with a footprint), (n, 3) for (n, 3) ``L``; zero without links."""
+        if self.S is None:
+            return np.zeros((self.A.shape[0], 3))
+        x = np.stack([S_c @ L[:, c] for c, S_c in enumerate(self.S)], 1)
+        return x if self.F is None else self.F @ x
+
     @property
     def env_seen(self) -> np.ndarray:
         """Weight of the environment per receiver, (n,): ``env`` (``F env`` with a footprint)."""
