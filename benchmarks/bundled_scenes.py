@@ -30,7 +30,7 @@ What it computes, per scene (sorted by name), at the scene's own film size (what
 * the criteria of the issue: ``|brightness_ratio(hybrid 64 spp) - 1| <= 0.02`` and
   ``relmse(hybrid 64) < relmse(path 64)``.  A scene whose reference is black (``thin-wall``:
   its camera looks into the dark room) has no brightness ratio; it passes when the hybrid is
-  black too.
+  black too (mean below 1e-5, relMSE below 1e-10: the denoiser's float noise).
 
 Results: ``benchmarks/results/bundled_scenes.json`` (``--out``) and a markdown table on stdout;
 the images (EXR + PNG) in ``--images`` (``out/bundled_scenes``).
@@ -77,6 +77,7 @@ EQUAL_SPP = 64
 SEED = 1000
 PASSES = 16
 BRIGHTNESS_TOL = 0.02
+BLACK = 1e-5  # a mean radiance below this is black (the reference's light is ~1)
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "bundled_scenes.json"
 
 
@@ -143,9 +144,10 @@ def verdict(rec: dict) -> dict:
     """The issue's two criteria on one scene's record."""
     h, p = rec["hybrid"][str(EQUAL_SPP)], rec["path"][str(EQUAL_SPP)]
     black = rec["reference"]["mean"] == [0.0, 0.0, 0.0]
-    bright = (max(h["mean"]) == 0.0) if black else \
+    # black: the denoiser's output of a black image is black to float precision (~1e-6)
+    bright = (max(h["mean"]) < BLACK) if black else \
         abs(h["brightness_ratio"] - 1) <= BRIGHTNESS_TOL
-    noise = h["relmse"] < p["relmse"] or (black and h["relmse"] == 0.0)
+    noise = h["relmse"] < p["relmse"] or (black and h["relmse"] < BLACK**2)
     return {"brightness_within_2pct": bool(bright), "relmse_below_path": bool(noise),
             "pass": bool(bright and noise), "black_reference": black}
 

@@ -275,7 +275,9 @@ def _run_row(r: dict) -> dict:
 @click.option("--stability/--no-stability", default=True, show_default=True,
               help="Run the stability suite (and the image-resolution figure) too.")
 @click.option("--only", default=None, metavar="ITEM,...",
-              help="Stability items to run (default: all); see reports/README.md.")
+              help="Stability items or figures to run alone (default: all, after the scenes' "
+              "comparisons; with --only, only the SCENES named are compared); see "
+              "reports/README.md.")
 @click.option("--plot-only", is_flag=True,
               help="Redo the cheap plot step from the JSON already there.")
 @click.option("--workers", type=int, default=1, show_default=True,
@@ -294,7 +296,8 @@ def report(scenes, out_dir, preset, stability, only, plot_only, workers, schedul
 
     if workers < 0:
         raise UserError(f"--workers must be >= 0, got {workers}")
-    scenes = list(scenes) or ["cornell-box"]
+    # --only ITEM,... regenerates those items alone (and the scenes named, if any)
+    scenes = list(scenes) or ([] if only else ["cornell-box"])
     items = list(ST.FIGURES) + list(ST.ITEMS) if stability else []
     if only:
         items = [x.strip() for x in only.split(",") if x.strip()]
