@@ -50,6 +50,22 @@ def test_solve_seconds_cover_every_stage(solved):
     assert sec["startup"] is None or sec["startup"] >= 0
 
 
+def test_render_seconds_cover_every_stage(solved, tmp_path):
+    """``render --json`` ``seconds`` likewise: the scene, the solution bound to it, the render,
+    AOVs + denoiser and the files add up to ``total``, which the command's wall time bounds."""
+    out, _ = solved
+    res = CliRunner().invoke(main, ["render", "furnace", "--solution", str(out), "--res",
+                                    "16x16", "--spp", "2", "-o", str(tmp_path / "f.exr"),
+                                    "--json"])
+    assert res.exit_code == 0, res.output
+    sec = json.loads(res.stdout)["seconds"]
+    assert {"load", "bind", "render", "write"} <= sec.keys()
+    parts = [v for k, v in sec.items() if k not in ("total", "command", "startup")]
+    assert sec["total"] == pytest.approx(sum(parts), rel=1e-9)
+    assert sec["total"] <= sec["command"] < sec["total"] + 0.5
+    assert sec["startup"] is None or sec["startup"] >= 0
+
+
 def test_solution_directory(solved):
     out, info = solved
     manifest = solution.read_manifest(out, scene=load_scene("furnace"))

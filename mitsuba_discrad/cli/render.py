@@ -21,6 +21,7 @@ from ..render.images import (
 )
 from .app import Progress, UserError, emit
 from .options import SOLUTION_INTEGRATORS, json_option, parse_defines, scene_params
+from .solve import command_seconds
 
 #: Smallest film side denoised by default (a meter's one pixel has no neighbourhood to use)
 MIN_DENOISE_SIZE = 16
@@ -91,7 +92,9 @@ def render(ctx, scene, sol_dir, integrator, spp, res, facets, max_depth, direct,
     spp = r["spp"]
     if denoise is None:  # auto: the hybrid's still, where the film is an image worth it
         denoise = hybrid and min(r["resolution"]) >= MIN_DENOISE_SIZE and denoiser_available()
-    seconds = {"load": load + r["seconds"]["load"], "render": r["seconds"]["render"]}
+    # every second of the command: the scene, the solution bound to it (loaded, substituted),
+    # probes, the render, AOVs + denoiser, the files; total, command wall and start-up
+    seconds = {"load": load, "bind": r["seconds"]["load"], "render": r["seconds"]["render"]}
     if "probe" in r["seconds"]:
         seconds["probe"] = r["seconds"]["probe"]
     if denoise:
@@ -101,7 +104,10 @@ def render(ctx, scene, sol_dir, integrator, spp, res, facets, max_depth, direct,
         d = denoise_still(r["scene"], sensor, r["image"], spp, seed)
         r["image"] = d["image"]
         seconds.update(d["seconds"])
+    t_write = time.perf_counter()
     files = R.write_images(r["image"], out, bmp)
+    seconds = command_seconds(seconds, t0, write=time.perf_counter() - t_write)
+    seconds.pop("solve_total", None)
     info = {"integrator": integrator, "spp": spp, "resolution": r["resolution"],
             "direct": direct if hybrid else None, "gather": gather if hybrid else None,
             "denoised": denoise, "seconds": seconds,
