@@ -69,14 +69,25 @@ def solve_demo(sol_dir, resolution: int | None = None, progress=None):
 
 
 def render_hybrid(model, sol, spp: int, size, progress=None) -> dict:
-    """The hybrid image of the solution (after a 16x16 warm-up render that pays the JIT);
-    :func:`~mitsuba_discrad.render.images.render_solution`'s dict."""
+    """The hybrid image of the solution with ``discrad render``'s defaults (direct light per
+    pixel, the final gather, denoised when pyoidn is installed; after a 16x16 warm-up render
+    that pays the JIT); :func:`~mitsuba_discrad.render.images.render_solution`'s dict, its
+    ``seconds["render"]`` including the AOVs and the denoiser."""
     from ..render import images as R
+    from ..render.denoise import denoise_still, denoiser_available
 
     prog = progress or _Silent()
     prog.stage("hybrid render", 1)
-    R.render_solution(model, sol, "discrad", 1, (16, 16))  # JIT warm-up
-    hyb = R.render_solution(model, sol, "discrad", spp, size)
+    kw = {"direct": R.DEFAULT_DIRECT, "gather": R.DEFAULT_GATHER}
+    R.render_solution(model, sol, "discrad", 1, (16, 16), **kw)  # JIT warm-up
+    hyb = R.render_solution(model, sol, "discrad", spp, size, **kw)
+    if denoiser_available():
+        sensor = R.make_sensor(model.mi_scene, size, spp, 0)
+        denoise_still(hyb["scene"], R.make_sensor(model.mi_scene, (16, 16), 1, 0),
+                      hyb["image"][:16, :16], 1, 0)  # warm-up (AOV kernel, OIDN)
+        d = denoise_still(hyb["scene"], sensor, hyb["image"], spp, 0)
+        hyb["image"] = d["image"]
+        hyb["seconds"]["render"] += d["seconds"]["aovs"] + d["seconds"]["denoise"]
     prog.advance(1)
     return hyb
 
