@@ -5,7 +5,8 @@ with its estimate (:func:`..solve.quality.solve_with_estimate`: a second solve a
 resolution with rotated directions), and the true relative error of every shape's mean radiance
 per channel against :func:`..references.shape_radiance` (``ref_samples`` path-traced samples per
 shape, cached in ``<cache>/shapes/``).  Shapes black to the radiosity (a conductor, glass: no
-diffuse part, their light is the hybrid's to trace) are not compared; channels whose reference
+diffuse part, their light is the hybrid's to trace) and shapes that are not diffuse (plastic,
+glossy: path's outgoing radiance holds their highlights) are not compared; channels whose reference
 standard error exceeds
 ``max_ref_stderr`` of its mean, or that are dark (:data:`..solve.quality.DARK`), are left out of
 both.  The figure: the estimate's largest value against the true largest value (the issue asks
@@ -54,11 +55,15 @@ def true_errors(result, ref: dict, max_ref_stderr: float) -> dict:
     emitting = {s.id for s in result.scene.shapes if s.emitting}
     per = Q.relative_differences(Q.shape_means(result), want, emitting)
     els = result.elements
+    # path's outgoing radiance of a plastic or glossy shape holds its highlights, which the
+    # radiosity's diffuse mean has not (the hybrid traces them): only diffuse shapes compare
+    not_diffuse = {s.id for s in result.scene.shapes if s.material != "diffuse"}
     for sid, row in per.items():
         se = np.asarray(ref[sid]["stderr"]) / np.maximum(want[sid], 1e-30)
         i = els.shape_ids.index(sid) if sid in els.shape_ids else -1
         black = sid not in emitting and not np.any(els.rho[els.shape == i] > 0)
-        per[sid] = [None if v is None or black or se[c] > max_ref_stderr else v
+        skip = black or (sid not in emitting and sid in not_diffuse)
+        per[sid] = [None if v is None or skip or se[c] > max_ref_stderr else v
                     for c, v in enumerate(row)]
     return per
 
