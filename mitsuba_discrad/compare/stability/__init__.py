@@ -12,12 +12,14 @@ Items (:data:`ITEMS`): ``thin-wall`` (leaks as the wall thins below a voxel), ``
 ``reflectance`` (furnace up to rho = 0.99: sweeps and error), ``ray-effect`` (error versus
 direction count, direct light gathered or shot), ``corners`` (dark corner lines, with and
 without simple-point removal), ``caustics`` (what the hybrid misses under the glass sphere,
-in a mask), ``tiny-light`` (a small bright light at constant power: path tracer noise versus
+in a mask), ``spot-shadow`` (a sphere's shadow under a spot light, solve resolutions
+16-64), ``tiny-light`` (a small bright light at constant power: path tracer noise versus
 discrad), ``window-pane`` (a room lit by the sun through a thindielectric pane, specular on
-and off, against a light tracer).  Other figures (:data:`FIGURES`): ``image-resolution``
-(discrad versus path as the image grows), ``walkthrough`` (one solve and N views against N
-path / path + OIDN frames), ``error-estimate`` (the solve's error estimate against its true
-error versus path, per quality level, on the bundled scenes).
+and off, against a light tracer), ``blotches`` (the blurred relMSE on the room, per
+render mode, against path and path + OIDN).  Other figures (:data:`FIGURES`):
+``image-resolution`` (discrad versus path as the image grows), ``walkthrough`` (one solve
+and N views against N path / path + OIDN frames), ``error-estimate`` (the solve's error
+estimate against its true error versus path, per quality level, on the bundled scenes).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import time
 from pathlib import Path
 
 from ...files import write_json
+from .blotches import compute_blotches, plot_blotches, verdict_blotches
 from .caustics import compute_caustics, plot_caustics, verdict_caustics
 from .config import CONFIG, TITLES
 from .corners import compute_corners, plot_corners, verdict_corners
@@ -39,6 +42,7 @@ from .image_resolution import (
 )
 from .ray_effect import compute_ray_effect, plot_ray_effect, verdict_ray_effect
 from .reflectance import compute_reflectance, plot_reflectance, verdict_reflectance
+from .spot_shadow import compute_spot_shadow, plot_spot_shadow, verdict_spot_shadow
 from .sub_voxel import compute_sub_voxel, plot_sub_voxel, verdict_sub_voxel
 from .thin_wall import compute_thin_wall, plot_thin_wall, verdict_thin_wall
 from .tiny_light import compute_tiny_light, plot_tiny_light, verdict_tiny_light
@@ -55,7 +59,9 @@ ITEMS = {
     "corners": (compute_corners, plot_corners, verdict_corners),
     "caustics": (compute_caustics, plot_caustics, verdict_caustics),
     "tiny-light": (compute_tiny_light, plot_tiny_light, verdict_tiny_light),
+    "spot-shadow": (compute_spot_shadow, plot_spot_shadow, verdict_spot_shadow),
     "window-pane": (compute_window_pane, plot_window_pane, verdict_window_pane),
+    "blotches": (compute_blotches, plot_blotches, verdict_blotches),
 }
 
 FIGURES = {
