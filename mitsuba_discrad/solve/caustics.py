@@ -52,6 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..voxels.locate import locate
 from ..voxels.voxelize import Elements
 
 #: ``Params.specular``: photons through delta/null surfaces (``on``) or none (``off``)
@@ -284,11 +285,6 @@ def _bounce(scene, ray, beta, spec, rng, last: bool, indirect: bool):
     return dep, nxt + [rng2], dr.width(keep)
 
 
-#: the 27 voxel offsets of the neighbourhood, the voxel itself first
-OFFSETS = np.array(sorted(((i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)),
-                          key=lambda o: sum(map(abs, o))), np.int64)
-
-
 def deposit_elements(els: Elements, rid: np.ndarray, p: np.ndarray, n: np.ndarray,
                      d: np.ndarray, sid: np.ndarray) -> np.ndarray:
     """The element each photon hit lands on, (k,) int64, -1 where there is none.
@@ -305,40 +301,10 @@ def deposit_elements(els: Elements, rid: np.ndarray, p: np.ndarray, n: np.ndarra
 
     In the hit's voxel: the elements of the same shape and of the side the photon arrives from
     (``d . n > 0``: the back), the one whose normal is closest to that side's normal (and
-    facing it); else the nearest such element in the 3x3x3 neighbourhood.
+    facing it); else the nearest such element in the 3x3x3 neighbourhood
+    (:func:`..voxels.locate.locate`, matching shapes by registry id: a hit on a shape an
+    instance placed matches that shape's elements of any instance).
     """
-    k = len(p)
-    best = np.full(k, -1, np.int64)
-    if k == 0 or len(els) == 0:
-        return best
     back = np.einsum("ij,ij->i", d, n) > 0
-    n_side = np.where(back[:, None], -n, n)
-    el_rid = rid[els.shape]
-    ijk = els.grid.voxel_of(p)
-    # elements per voxel: the longest run of equal keys bounds the slots to look at
-    slots = int(np.unique(els.key, return_counts=True)[1].max())
-    sub = np.arange(k)
-    for o, off in enumerate(OFFSETS):
-        if o == 1:  # the voxel itself is done: only hits with nothing there go on
-            sub = np.nonzero(best < 0)[0]
-            if len(sub) == 0:
-                break
-        keys = els.grid.key(np.clip(ijk[sub] + off, 0, els.grid.dims - 1))
-        lo = np.searchsorted(els.key, keys, "left")
-        hi = np.searchsorted(els.key, keys, "right")
-        b = best[sub]
-        if o <= 1:
-            score = np.full(len(sub), -np.inf)
-        for j in range(min(slots, int((hi - lo).max(initial=0)))):
-            c = np.minimum(lo + j, len(els) - 1)
-            ok = ((lo + j < hi) & (el_rid[c] == sid[sub]) & (els.side[c] == back[sub])
-                  & (np.einsum("ij,ij->i", els.n[c], n_side[sub]) > 0))
-            if o == 0:
-                s = np.einsum("ij,ij->i", els.n[c], n_side[sub])
-            else:  # the nearest element
-                s = -np.linalg.norm(els.p[c] - p[sub], axis=1)
-            better = ok & (s > score)
-            b = np.where(better, c, b)
-            score = np.where(better, s, score)
-        best[sub] = b
-    return best
+    return locate(els, p, np.where(back[:, None], -n, n), sid, back.astype(np.int64),
+                  el_shape=rid[els.shape])

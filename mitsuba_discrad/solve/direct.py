@@ -43,10 +43,9 @@ keeps the seed's pure gathering: the environment is then gathered along the disc
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
+from ..transport.sampling import sobol_pattern
 from ..voxels.voxelize import Elements
 from .direct_kernel import _B, _LIT, _NB, _S, pass_sums, setup
 
@@ -68,13 +67,7 @@ def sample_pattern(m: int, seed: int = 0) -> np.ndarray:
     independent noise per element, which the display would show as voxel-sized speckle and
     the adaptive subdivision would chase.
     """
-    from scipy.stats import qmc
-
-    sob = qmc.Sobol(7, scramble=True, seed=seed)
-    with warnings.catch_warnings():  # balance is best at powers of two; any m is allowed
-        warnings.simplefilter("ignore", UserWarning)
-        U = sob.random(m)
-    return np.minimum(U, 1.0 - 2.0**-24)  # float32 must stay below 1
+    return sobol_pattern(m, 7, seed)
 
 
 def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEFAULT_DIRECT_SAMPLES,

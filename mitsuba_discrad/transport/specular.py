@@ -38,6 +38,7 @@ import scipy.sparse as sp
 
 from ..voxels.locate import locate
 from ..voxels.voxelize import Elements
+from .sampling import sobol_pattern
 
 #: Directions per receiver and specular shape (``--specular-samples``).
 DEFAULT_SAMPLES = 32
@@ -238,7 +239,7 @@ def specular_links(model, els: Elements, samples: int = DEFAULT_SAMPLES, *, seed
     tops = [model.shapes[k].mi_shape for k in direct_targets]
     strategies = tops + [None]
     recv = np.flatnonzero(els.rho.max(1) > 0)
-    pattern = _pattern(samples, seed)
+    pattern = sobol_pattern(samples, 5, seed)  # origin in the box (3), direction (2)
     dev = _device(els, recv, pattern)
     spec_ids = [int(registry_ids(mi.ShapePtr(model.shapes[k].mi_shape))[0]) for k in spec]
     rows, cols, vals = [], [], []
@@ -266,20 +267,6 @@ def specular_links(model, els: Elements, samples: int = DEFAULT_SAMPLES, *, seed
     rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
     stats["links"] = int(len(rows))
     return _csr3(rows, cols, vals, len(els)), stats
-
-
-def _pattern(m: int, seed: int) -> np.ndarray:
-    """The ``m`` sample points every receiver shares, (m, 5) in [0, 1): origin in the element's
-    box (3), direction (2); a scrambled Sobol' set, so that the estimate is one fixed quadrature
-    rule whose error varies smoothly between neighbouring elements (as the direct light's)."""
-    import warnings
-
-    from scipy.stats import qmc
-
-    with warnings.catch_warnings():  # balance is best at powers of two; any m is allowed
-        warnings.simplefilter("ignore", UserWarning)
-        U = qmc.Sobol(5, scramble=True, seed=seed).random(m)
-    return np.minimum(U, 1.0 - 2.0**-24)
 
 
 def _csr3(rows, cols, vals, n: int) -> tuple:

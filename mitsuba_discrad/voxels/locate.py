@@ -28,7 +28,7 @@ def _candidates(els: Elements, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def _best(els: Elements, q: np.ndarray, keys: np.ndarray, p, n, shape, side,
-          score: str) -> np.ndarray:
+          score: str, el_shape: np.ndarray) -> np.ndarray:
     """For queries ``q`` (indices) and one voxel each, the best matching element or -1."""
     lo, hi = _candidates(els, keys)
     best = np.full(len(q), -1, np.int64)
@@ -38,7 +38,7 @@ def _best(els: Elements, q: np.ndarray, keys: np.ndarray, p, n, shape, side,
         e = lo + k
         ok = e < hi
         e = np.where(ok, e, 0)
-        ok &= (els.shape[e] == shape[q]) & (els.side[e] == side[q])
+        ok &= (el_shape[e] == shape[q]) & (els.side[e] == side[q])
         cos = np.einsum("ij,ij->i", els.n[e], n[q])
         ok &= cos > 0
         if score == "normal":
@@ -52,7 +52,7 @@ def _best(els: Elements, q: np.ndarray, keys: np.ndarray, p, n, shape, side,
 
 
 def locate(els: Elements, p: np.ndarray, n: np.ndarray, shape: np.ndarray,
-           side: np.ndarray) -> np.ndarray:
+           side: np.ndarray, el_shape: np.ndarray | None = None) -> np.ndarray:
     """The element that stands for each surface point.
 
     Parameters
@@ -66,6 +66,9 @@ def locate(els: Elements, p: np.ndarray, n: np.ndarray, shape: np.ndarray,
         Index into ``els.shape_ids`` of the shape each point lies on.
     side : (k,) int
         0 front, 1 back.
+    el_shape : (n,) int, optional
+        What ``shape`` is compared with, per element (default ``els.shape``; e.g. the Mitsuba
+        registry id of each element's shape, which the instances of one shape share).
 
     Returns
     -------
@@ -80,10 +83,12 @@ def locate(els: Elements, p: np.ndarray, n: np.ndarray, shape: np.ndarray,
     out = np.full(len(p), -1, np.int64)
     if len(p) == 0 or len(els) == 0:
         return out
+    el_shape = els.shape if el_shape is None else np.asarray(el_shape)
     g = els.grid
     ijk = g.voxel_of(p)
     q = np.arange(len(p))
-    out[q] = _best(els, q, g.key(np.clip(ijk, 0, g.dims - 1)), p, n, shape, side, "normal")
+    out[q] = _best(els, q, g.key(np.clip(ijk, 0, g.dims - 1)), p, n, shape, side, "normal",
+                   el_shape)
     best_d = np.full(len(p), np.inf)
     for off in _NEIGHBOURS[1:]:
         # unresolved, or resolved by a neighbour (a nearer one may follow)
@@ -93,7 +98,7 @@ def locate(els: Elements, p: np.ndarray, n: np.ndarray, shape: np.ndarray,
         nb = ijk[q] + off
         inside = np.all((nb >= 0) & (nb < g.dims), axis=1)
         q, nb = q[inside], nb[inside]
-        e = _best(els, q, g.key(nb), p, n, shape, side, "distance")
+        e = _best(els, q, g.key(nb), p, n, shape, side, "distance", el_shape)
         found = e >= 0
         d = np.full(len(q), np.inf)
         d[found] = np.einsum("ij,ij->i", els.p[e[found]] - p[q[found]],
