@@ -103,6 +103,57 @@ def test_sides_shapes_and_normals_are_kept_apart():
     assert np.all(got.incident_at(pts, [0, 0, 1], 2, 0) == 0)
 
 
+def _reference_map(cmap, ph, P, Nq, S, D):
+    """The module docstring's estimate by brute force over every photon: ``R`` the distance to
+    the ``K``-th nearest photon of the point's shape and side when below ``R_max`` (else
+    ``R_max``), the biweight sum of the compatible photons within ``R``."""
+    Nq = Nq / np.linalg.norm(Nq, axis=1, keepdims=True)
+    nside = np.where(ph.side[:, None] == 1, -ph.n, ph.n)
+    H, R = np.zeros((len(P), 3)), np.full(len(P), cmap.R_max)
+    groups = {key: np.flatnonzero((ph.shape == key[0]) & (ph.side == key[1]))
+              for key in set(zip(S.tolist(), D.tolist(), strict=True))}
+    for i, x in enumerate(P):
+        own = groups[(S[i], D[i])]
+        d = np.sqrt(np.sum((ph.p[own] - x) ** 2, axis=1))
+        inside = np.sort(d[d < cmap.R_max])
+        r = max(inside[cmap.K - 1] if len(inside) >= cmap.K else cmap.R_max, 1e-12 * cmap.R_max)
+        w = 3 / (np.pi * r * r) * np.clip(1 - (d / r) ** 2, 0, None) ** 2
+        w *= (d < cmap.R_max) & (nside[own] @ Nq[i] > cmap.min_cos)
+        H[i], R[i] = w @ ph.flux[own] / np.pi, r
+    return H, R
+
+
+def test_grid_search_matches_the_brute_force_estimate():
+    """The compiled shell search (display/ball_kernels.py) finds the exact K-th nearest
+    photon: 30k photons of 3 shapes and both sides on a plane, a third of them in a focus
+    (radius 0.02), a sixth in a sharper one (0.004) and tilted normals, at 400 points in and
+    out of the foci and off the plane, K 128 with R_max 0.05 and K 16 with R_max 0.01 (kernel
+    radii down to 0.0038 and 0.0016; 54 and 32 points search the fine grid of the dense
+    cells): radii equal to the brute-force ones within 1e-15 relative, the estimate within
+    1e-12 relative (measured: exactly equal radii, estimates ~1e-15)."""
+    rng = np.random.default_rng(5)
+    n, k = 30_000, 400
+    p = np.column_stack([rng.random((n, 2)), 0.01 * rng.random(n)])
+    p[: n // 3, :2] = 0.5 + 0.02 * rng.normal(size=(n // 3, 2))
+    p[n // 3:n // 2, :2] = 0.3 + 0.004 * rng.normal(size=(n // 2 - n // 3, 2))
+    nrm = rng.normal(size=(n, 3)) * 0.5 + [0, 0, 1]
+    ph = CausticPhotons(p, nrm / np.linalg.norm(nrm, axis=1, keepdims=True),
+                        rng.integers(0, 3, n), rng.integers(0, 2, n), rng.random((n, 3)))
+    P = np.column_stack([rng.random((k, 2)) * 1.2 - 0.1, 0.04 * rng.random(k)])
+    P[: k // 2, :2] = 0.5 + 0.03 * rng.normal(size=(k // 2, 2))
+    P[k // 2:3 * k // 4, :2] = 0.3 + 0.006 * rng.normal(size=(k // 4, 2))
+    Nq = rng.normal(size=(k, 3)) * 0.5 + [0, 0, np.pi / 3]
+    S, D = rng.integers(0, 4, k), rng.integers(0, 2, k)
+    for K, h, sharp in ((128, 0.05, 0.5), (16, 0.01, 1.0)):
+        cmap = CausticMap(ph, h=h, neighbours=K)
+        H, R = cmap.incident_at(P, Nq, S, D, with_radius=True)
+        H0, R0 = _reference_map(cmap, ph, P, Nq, S, D)
+        np.testing.assert_allclose(R, R0, rtol=1e-15, atol=0)
+        np.testing.assert_allclose(H, H0, rtol=1e-12, atol=1e-12 * np.abs(H0).max())
+        # both regimes are taken (measured: 118 and 62 points below, 185 and 338 at R_max)
+        assert (R < sharp * cmap.R_max).sum() > 50 and (R == cmap.R_max).sum() > 150
+
+
 def test_caustic_index_adds_the_map_to_the_values():
     """``CausticIndex`` adds ``H`` to the ``Lin`` groups and ``rho H`` to the ``L`` group, and
     drops ``rho``: on constant element values the vertex values are exact."""

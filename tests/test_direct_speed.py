@@ -245,3 +245,27 @@ def test_bench_times_the_direct_light_against_its_rays():
     k = len(els)
     assert r["rays"] == 2 * (k * 16 + round(r["refined"] * k) * 48)
     assert r["direct_seconds"] > 0 and r["cast_seconds"] > 0 and r["ratio"] > 0
+
+
+def test_pattern_is_kept_on_disk(tmp_path, monkeypatch):
+    """``sample_pattern`` computes the Sobol' points once and keeps them on disk (a later
+    process reads the file instead of importing scipy.stats): bit-identical to
+    ``sobol_pattern``; a damaged file is computed again and rewritten; a valid one is read."""
+    from mitsuba_discrad.transport.sampling import sobol_pattern
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(D, "_PATTERNS", {})
+    ref = sobol_pattern(64, 7, 3)
+    U = D.sample_pattern(64, 3)
+    f = D._pattern_file(64, 3)
+    assert f.is_file() and f.is_relative_to(tmp_path)
+    assert np.array_equal(U, ref) and np.array_equal(np.load(f), ref)
+    np.save(f, np.full_like(ref, 2.0))  # out of [0, 1): damaged
+    monkeypatch.setattr(D, "_PATTERNS", {})
+    assert np.array_equal(D.sample_pattern(64, 3), ref) and np.array_equal(np.load(f), ref)
+    np.save(f, 0.5 * ref)  # valid: read as it is
+    monkeypatch.setattr(D, "_PATTERNS", {})
+    assert np.array_equal(D.sample_pattern(64, 3), 0.5 * ref)
+    U2 = D.sample_pattern(64, 3)  # this process's copy: callers may change theirs
+    U2[:] = 0
+    assert np.array_equal(D.sample_pattern(64, 3), 0.5 * ref)

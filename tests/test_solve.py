@@ -72,6 +72,48 @@ def test_plates_view_factor_direct_shoot(scene, F):
     assert abs(got / (0.5 * F) - 1) < 0.01, got
 
 
+@pytest.mark.parametrize("solver", ["jacobi", "gauss-seidel"])
+def test_residual_is_the_relative_change_between_sweeps(furnace_transport, solver):
+    """The residual of sweep k (taken on the host from the sweep's read-back) is, as defined,
+    ``max |L_k - L_{k-1}| / max(L_k, 1e-6 max L_k)`` in float32, one per sweep; to 1e-5
+    relative (the sweeps' float atomics may sum in another order from one solve to the next)."""
+    els, T = furnace_transport
+    rho = np.full_like(els.rho, 0.7)
+    Ls = [np.zeros_like(els.rho)] + [solve(T, rho, els.E, solver=solver, max_iterations=k).L
+                                     for k in (1, 2, 3)]
+    S = solve(T, rho, els.E, solver=solver, max_iterations=3)
+    assert len(S.residuals) == 3 and S.residual == S.residuals[-1]
+    for k in (1, 2, 3):
+        a, b = Ls[k].astype(np.float32), Ls[k - 1].astype(np.float32)
+        floor = np.float32(max(a.max() * 1e-6, 1e-30))
+        want = float((np.abs(a - b) / np.maximum(a, floor)).max())
+        assert abs(S.residuals[k - 1] / want - 1) < 1e-5, (k, S.residuals, want)
+    np.testing.assert_allclose(S.L, Ls[3], rtol=1e-6)
+
+
+def test_bench_command_vs_path():
+    """``bench.command_vs_path``: the command timed cold then warm (solve stages and those
+    after the solve), over the path image's seconds; the line set-up over the sweeps."""
+    from mitsuba_discrad.solve import bench as B
+
+    seen = []
+
+    def after(r):
+        seen.append(len(r.elements))
+        return {"meshes": 0.5, "write": 0.25}
+
+    v = B.command_vs_path("furnace", after, lambda model: 4.0,
+                          params=Params(resolution=12, sphere_radius=3))
+    assert len(seen) == 2 and seen[0] == seen[1] == v["elements"] > 0
+    for k in ("cold", "warm"):
+        c = v[k]
+        assert c["meshes"] == 0.5 and c["write"] == 0.25
+        assert c["command"] >= c["voxelise"] + c["transport"] + c["solve"]
+        assert v["command_to_path"][k] == c["command"] / 4.0
+        assert v["setup_to_sweeps"][k] == c["transport"] / c["solve"]
+    assert v["path_seconds"] == 4.0 and v["targets"] == B.TARGETS
+
+
 def test_reflectance_one_is_an_error(furnace_transport):
     els, T = furnace_transport
     with pytest.raises(SolverError, match="reflectance must be < 1"):

@@ -336,3 +336,56 @@ def test_adaptive_subdivision_of_a_cornell_wall(cornell):
           f"{dt:.2f} s; edge range {e.min():.4f}..{e.max():.4f} (h = {h:.4f})")
     assert e.max() > 8 * e.min()
     assert dt < 20
+
+
+def _reference_radiance(Q, Nq, S, D, p, nrm, area, shape, side, L, h, mode, radius, min_cos):
+    """The module docstring's rule by brute force over every element (ball sums at R, 2 R,
+    4 R, then the nearest qualifying element): the reference of the compiled grid kernel."""
+    Nq = Nq / np.maximum(np.linalg.norm(Nq, axis=1, keepdims=True), 1e-300)
+    out = np.zeros((len(Q), L.shape[1]))
+    for i, x in enumerate(Q):
+        d2 = np.sum((p - x) ** 2, axis=1)
+        own = (shape == S[i]) & (side == D[i])
+        ok = own & (nrm @ Nq[i] > min_cos) if mode == "restricted" else np.ones(len(p), bool)
+        for g in (1.0, 2.0, 4.0):
+            R = radius * g * h
+            w = np.where(ok & (d2 < R * R), area * (1.0 - d2 / R**2) ** 2, 0.0)
+            if w.sum() > 0:
+                out[i] = w @ L / w.sum()
+                break
+        else:
+            pool = ok if mode == "plain" or ok.any() else own if own.any() else np.ones_like(own)
+            out[i] = L[np.flatnonzero(pool)[np.argmin(d2[pool])]]
+    return out
+
+
+@pytest.mark.parametrize("mode", ["restricted", "plain"])
+def test_grid_kernel_matches_the_brute_force_sums(mode):
+    """The compiled grid walk (display/ball_kernels.py) gives the exact ball average: 2000
+    elements of 4 shapes (shape 3 has no back side) with random normals, areas and 4-channel
+    values around three planes, 1000 random points near and far, at radii 0.7, 2 and 5 voxels
+    (counted once: each outcome, found at R, 2 R, 4 R or the nearest element, is taken by 280
+    to 1700 of the 3000 point queries of a mode): equal to the brute-force sums within 1e-12
+    relative (measured ~1e-15, the order of the sums)."""
+    rng = np.random.default_rng(7)
+    n, k, h = 2000, 1000, 0.05
+    p = rng.random((n, 3))
+    plane = rng.integers(0, 3, n)
+    p[np.arange(n), plane] = 0.5 + 0.01 * rng.random(n)
+    nrm = np.eye(3)[plane] * rng.choice([-1.0, 1.0], (n, 1)) + 0.7 * rng.normal(size=(n, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    area = rng.random(n) * h * h
+    shape = rng.integers(0, 4, n)
+    side = np.where(shape == 3, 0, rng.integers(0, 2, n))
+    L = rng.random((n, 4))
+    Q = rng.random((k, 3)) * 1.2 - 0.1
+    Q[np.arange(k // 2), rng.integers(0, 3, k // 2)] = 0.5 + 0.05 * rng.normal(size=k // 2)
+    Nq = np.eye(3)[rng.integers(0, 3, k)] + 0.7 * rng.normal(size=(k, 3))
+    S = rng.integers(0, 5, k)  # shape 4 has no element
+    D = rng.integers(0, 2, k)
+    idx = ElementIndex(p, nrm, area, shape, side, h)
+    for radius in (0.7, 2.0, 5.0):
+        got = idx.radiance_at(Q, Nq, S, D, L, mode, radius)
+        want = _reference_radiance(Q, Nq, S, D, p, nrm, area, shape, side, L, h, mode, radius,
+                                   0.5)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)

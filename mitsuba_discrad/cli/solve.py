@@ -192,9 +192,14 @@ def bench(scene, method, quick, as_json):
                        f"{dr_['traversal_ratio']:.2f}x), {100 * dr_['refined']:.0f}% of the "
                        f"elements refined", err=True)
 
+    # issue 14's ratios first: the command's cold time is this process's first solve
+    vs_path = B.command_vs_path(scene, _command_after_solve, _path_seconds)
+    click.echo(_vs_path_line(vs_path), err=True)
     out = B.run(scene, ladder, method, log=log)
+    out["command_vs_path"] = vs_path
 
     def human(o):
+        click.echo(_vs_path_line(o["command_vs_path"]))
         g = o["growth_exponent"]
         def fmt(v):
             return "n/a" if v is None else f"{v:.2f}"
@@ -208,3 +213,45 @@ def bench(scene, method, quick, as_json):
                    + (f"{u:.3g}" if u else "not measured (ladder too small)"))
 
     emit(out, as_json, human)
+
+
+def _command_after_solve(result) -> dict:
+    """``discrad solve``'s work after the solve (default mesh options): the display meshes and
+    the solution written (to a temporary folder, removed); seconds of each."""
+    import tempfile
+    from pathlib import Path
+
+    from ..display.meshes import MeshParams, display_meshes
+    from ..solution.format import Solution
+
+    t = time.perf_counter()
+    meshes = display_meshes(result, MeshParams())
+    t_meshes = time.perf_counter() - t
+    with tempfile.TemporaryDirectory() as d:
+        t = time.perf_counter()
+        Solution.from_result(result, meshes, MeshParams()).write(Path(d) / "solution")
+        t_write = time.perf_counter() - t
+    return {"meshes": t_meshes, "write": t_write}
+
+
+def _path_seconds(model) -> float:
+    """Seconds of Mitsuba's ``path`` at the bench's spp and resolution, warm (a 1-spp render
+    first compiles its kernels), kernel work finished."""
+    from ..render.images import integrator_dict, make_sensor, render_image
+    from ..solve import bench as B
+
+    sensor = make_sensor(model.mi_scene, B.PATH_RES, B.PATH_SPP, 0)
+    integrator = integrator_dict("path")
+    render_image(model.mi_scene, integrator, sensor, 1, 0)
+    return render_image(model.mi_scene, integrator, sensor, B.PATH_SPP, 0)[1]
+
+
+def _vs_path_line(v: dict) -> str:
+    """One line of :func:`~mitsuba_discrad.solve.bench.command_vs_path`'s ratios."""
+    c, w, r, q = v["cold"], v["warm"], v["command_to_path"], v["setup_to_sweeps"]
+    res = "x".join(str(x) for x in v["path_resolution"])
+    return (f"default solve command: cold {c['command']:.2f}s, warm {w['command']:.2f}s; path "
+            f"{v['path_spp']} spp {res}: {v['path_seconds']:.2f}s; command / path: cold "
+            f"{r['cold']:.3f}, warm {r['warm']:.3f} (target <= "
+            f"{v['targets']['command_to_path']}); line set-up / sweeps: cold {q['cold']:.2f}, "
+            f"warm {q['warm']:.2f} (target <= {v['targets']['setup_to_sweeps']})")

@@ -35,13 +35,18 @@ against path): relMSE in the caustic mask 0.035 -> 0.0017 at 128x128 and 0.054 -
 256x256, whole image 0.0020 -> 0.00073 and 0.0026 -> 0.00069 (README, caustics).  Its limit:
 a kernel disc cut by the surface's edge (a caustic running into a room's corner) loses the part
 outside, within ``R`` (at most a voxel) of the edge.
+
+The photons are binned per shape and side in a coarse and a fine uniform grid (:func:`_grids`),
+and a compiled kernel finds each point's ``K``-th nearest photon and sums the kernel over the
+photons inside (:func:`.ball_kernels.photon_kernel`: exact, the same values as a k-d tree's
+``K`` nearest to rounding, about 5x faster on ``cornell-box-specular``).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from .ball_kernels import BallGrid, photon_kernel, run_chunks
 from .point_radiance import DEFAULT_MIN_COS, ElementIndex
 
 #: ``MeshParams.caustics``: the photon map at the vertices (``map``) or the elements' values
@@ -49,7 +54,7 @@ CAUSTIC_MODES = ("map", "elements")
 DEFAULT_NEIGHBOURS = 128
 DEFAULT_MAX_RADIUS = 1.0  # voxel sizes
 DEFAULT_CAUSTIC_MIN_SIZE = 0.25  # voxel sizes
-_BATCH = 16_384
+_CELL = 0.25  # the photon grid's cell size, in max radii
 
 
 def _unit(x: np.ndarray) -> np.ndarray:
@@ -88,14 +93,15 @@ class CausticMap:
         self.n_side = np.where(side[:, None] == 1, -n, n)
         self.p = p
         self.flux = np.asarray(photons.flux, np.float64).reshape(-1, 3)
-        self.groups: dict[tuple[int, int], tuple[np.ndarray, cKDTree]] = {}
-        if len(p):
-            key = shape * 2 + side
-            order = np.argsort(key, kind="stable")
-            keys, first = np.unique(key[order], return_index=True)
-            for j, kk in enumerate(keys):
-                idx = order[first[j]:(first[j + 1] if j + 1 < len(keys) else len(order))]
-                self.groups[(int(kk) // 2, int(kk) % 2)] = (idx, cKDTree(p[idx]))
+        self.groups: dict[tuple[int, int], int] = {}  # (shape, side) -> group of the grid
+        key = shape * 2 + side
+        keys, G = np.unique(key, return_inverse=True)
+        for j, kk in enumerate(keys):
+            self.groups[(int(kk) // 2, int(kk) % 2)] = j
+        self._keys = keys
+        self._cap = int(np.bincount(G.ravel()).max()) if len(p) else 0
+        self._coarse, self._fine = _grids(p, G.ravel(), len(keys), self.n_side, self.flux,
+                                          self.R_max, self.K)
 
     def __len__(self) -> int:
         return len(self.p)
@@ -119,34 +125,47 @@ class CausticMap:
         D = np.broadcast_to(np.asarray(side).astype(np.int64), (k,))
         out = np.zeros((k, 3))
         R = np.full(k, self.R_max)
-        qkey = S * 2 + D
-        for kk in np.unique(qkey):
-            g = self.groups.get((int(kk) // 2, int(kk) % 2))
-            if g is None:
-                continue
-            rows = np.flatnonzero(qkey == kk)
-            for a in range(0, len(rows), _BATCH):
-                r = rows[a:a + _BATCH]
-                out[r], R[r] = self._sums(g, P[r], Nq[r])
+        if k and len(self.p):
+            qkey = S * 2 + D
+            pos = np.minimum(np.searchsorted(self._keys, qkey), len(self._keys) - 1)
+            G = np.where((self._keys[pos] == qkey) & ((D == 0) | (D == 1)), pos, -1)
+            run_chunks(photon_kernel, k, np.ascontiguousarray(P), Nq, G.astype(np.int64),
+                       self.K, self.R_max, self._coarse, self._fine, self.K // 4, self.min_cos,
+                       out, R, self._cap)
         return (out, R) if with_radius else out
 
-    def _sums(self, group, P, Nq):
-        """Kernel sums of one shape/side group at points ``P``: ``(H (m, 3), R (m,))``."""
-        idx, tree = group
-        K = min(self.K, len(idx))
-        d, j = tree.query(P, k=K, distance_upper_bound=self.R_max)
-        d = d.reshape(len(P), K)
-        j = j.reshape(len(P), K)
-        full = np.isfinite(d[:, -1])
-        # K found within R_max: R is the K-th distance; else every photon within R_max counts
-        R = np.where(full, d[:, -1] if self.K <= len(idx) else self.R_max, self.R_max)
-        R = np.maximum(R, 1e-12 * self.R_max)
-        ok = np.isfinite(d)
-        jj = idx[np.where(ok, j, 0)]
-        u2 = np.where(ok, (d / R[:, None]) ** 2, 1.0)
-        w = 3.0 / (np.pi * R[:, None] ** 2) * np.clip(1.0 - u2, 0.0, None) ** 2
-        w *= np.einsum("mkc,mc->mk", self.n_side[jj], Nq) > self.min_cos
-        return np.einsum("mk,mkc->mc", w, self.flux[jj]) / np.pi, R
+
+def _kernel_grid(p, G, n_groups, n, flux, cell):
+    """A :class:`.ball_kernels.BallGrid` of the photons and its tuple for the kernel,
+    ``(origin, dims, base, start, cell, p, n, flux)`` (sorted)."""
+    g = BallGrid(p, G, n_groups, cell)
+    return g, (g.origin, g.dims, g.base, g.start, g.cell, g.p, g.sorted(n), g.sorted(flux))
+
+
+def _grids(p, G, n_groups, n, flux, R_max, K):
+    """The photon grids of :func:`.ball_kernels.photon_kernel`: a coarse one (cells of
+    ``R_max / 4``: the search walks out shell by shell until the ``K`` nearest are found) and a
+    fine one (``R_max / 32``) of the photons around the coarse cells holding more than ``K / 4``
+    (a bright focus: the ``K``-th neighbour within about a coarse cell, where the coarse walk
+    would collect ``~8 K`` photons and the fine one ``~2 K``).
+
+    Per group, the fine grid takes every photon within ``R_max + 2 c`` (``c`` the coarse cell)
+    per axis of the box of those cells' photons, so it holds every photon within ``R_max`` of
+    any point of such a cell: the fine search is as exact there as the coarse one.
+    """
+    g, coarse = _kernel_grid(p, G, n_groups, n, flux, R_max * _CELL)
+    count = np.diff(g.start)
+    dense = np.repeat(count > K // 4, count)
+    Gs, ps = G[g.order], g.p
+    lo = np.full((max(n_groups, 1), 3), np.inf)
+    hi = np.full((max(n_groups, 1), 3), -np.inf)
+    np.minimum.at(lo, Gs[dense], ps[dense])
+    np.maximum.at(hi, Gs[dense], ps[dense])
+    pad = R_max + 2 * g.cell
+    near = np.all((ps >= lo[Gs] - pad) & (ps <= hi[Gs] + pad), axis=1)
+    _, fine = _kernel_grid(ps[near], Gs[near], n_groups, coarse[6][near], coarse[7][near],
+                           R_max * _CELL / 8)
+    return coarse, fine
 
 
 class CausticIndex(ElementIndex):

@@ -34,9 +34,12 @@ the point takes the value of the nearest qualifying element (nearest element of 
 whose normal is compatible; else the nearest of its shape and side; else, for a shape with no
 element on that side, the nearest element of any shape).  With no element at all the value is 0.
 
-Element queries use one :class:`scipy.spatial.cKDTree` built once per element set
-(:class:`ElementIndex`; :func:`radiance_at` keeps a small cache keyed on the identity of the element
-arrays, so repeated calls with the same arrays do not rebuild it).
+Ball queries walk a uniform grid of the element centroids (cells of ``R``, one group per (shape,
+side) pair in restricted mode) in a compiled kernel (:mod:`.ball_kernels`, all three radii in one
+pass); the nearest-element fallback uses :class:`scipy.spatial.cKDTree` (per group, built on first
+use).  Both are built once per element set (:class:`ElementIndex`; :func:`radiance_at` keeps a
+small cache keyed on the identity of the element arrays, so repeated calls with the same arrays do
+not rebuild them).
 """
 
 from __future__ import annotations
@@ -44,11 +47,13 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .ball_kernels import BallGrid, ball_average, run_chunks
+
 MODES = ("restricted", "plain")
 DEFAULT_RADIUS = 2.0
 DEFAULT_MIN_COS = 0.5
-_BATCH = 100_000
 _GROW = (1.0, 2.0, 4.0)
+_CELL = 1.0  # the element grid's cell size, in ball radii
 
 
 def _unit(x: np.ndarray) -> np.ndarray:
@@ -86,8 +91,9 @@ class ElementIndex:
             raise ValueError("element arrays must all have the same length")
         if not self.h > 0:
             raise ValueError(f"voxel size h must be > 0, got {h}")
-        self.tree = cKDTree(self.p) if len(self.p) else None
+        self._tree: cKDTree | None = None
         self._groups: dict[tuple[int, int], tuple[np.ndarray, cKDTree | None]] = {}
+        self._grids: dict[tuple[bool, float], tuple] = {}
 
     @classmethod
     def from_elements(cls, els) -> ElementIndex:
@@ -140,76 +146,47 @@ class ElementIndex:
         if k == 0 or len(self) == 0:
             return out[:, 0] if flat else out
         restricted = mode == "restricted"
-        for a in range(0, k, _BATCH):
-            b = min(a + _BATCH, k)
-            out[a:b] = self._batch(P[a:b], _unit(np.array(Nq[a:b])), S[a:b], D[a:b], L2,
-                                   restricted, radius, min_cos)
+        ukeys, grid, n_s, a_s = self._grid(restricted, _CELL * radius * self.h)
+        if restricted:
+            qkey = S * 2 + D
+            pos = np.minimum(np.searchsorted(ukeys, qkey), len(ukeys) - 1)
+            G = np.where((ukeys[pos] == qkey) & ((D == 0) | (D == 1)), pos, -1)
+            Nu = _unit(np.array(Nq))
+        else:
+            G = np.zeros(k, np.int64)
+            Nu = np.zeros((k, 3))
+        found = np.zeros(k, bool)
+        radii = np.array([radius * g * self.h for g in _GROW])
+        run_chunks(ball_average, k, np.ascontiguousarray(P), Nu, G.astype(np.int64), radii,
+                   grid.origin, grid.dims, grid.base, grid.start, grid.cell, grid.p, n_s, a_s,
+                   grid.order, np.ascontiguousarray(L2), min_cos if restricted else -2.0, out,
+                   found)
+        todo = np.flatnonzero(~found)
+        if len(todo):
+            out[todo] = L2[self._nearest(P[todo], Nu[todo], S[todo], D[todo], restricted,
+                                         min_cos)]
         return out[:, 0] if flat else out
 
-    def _batch(self, P, Nq, S, D, L, restricted, radius, min_cos):
-        out = np.zeros((len(P), L.shape[1]))
-        todo = np.arange(len(P))
-        for g in _GROW:
-            if not len(todo):
-                break
-            R = radius * g * self.h
-            num, den = self._ball_sums(P[todo], Nq[todo], S[todo], D[todo], L, R, restricted,
-                                       min_cos)
-            ok = den > 0
-            out[todo[ok]] = num[ok] / den[ok, None]
-            todo = todo[~ok]
-        if len(todo):
-            out[todo] = L[self._nearest(P[todo], Nq[todo], S[todo], D[todo], restricted, min_cos)]
-        return out
+    def _grid(self, restricted: bool, cell: float):
+        """The hash grid of the elements (:class:`.ball_kernels.BallGrid`, one group per
+        (shape, side) pair in restricted mode, ``ukeys`` their keys ``2 shape + side``) with
+        the sorted normals and areas; cached per mode and cell size."""
+        key = (restricted, float(cell))
+        if key not in self._grids:
+            if restricted:
+                ukeys, G = np.unique(self.shape * 2 + self.side, return_inverse=True)
+            else:
+                ukeys, G = np.zeros(1, np.int64), np.zeros(len(self), np.int64)
+            grid = BallGrid(self.p, G.ravel(), len(ukeys), cell)
+            self._grids[key] = (ukeys, grid, grid.sorted(self.n), grid.sorted(self.area))
+        return self._grids[key]
 
-    def _ball_sums(self, P, Nq, S, D, L, R, restricted, min_cos):
-        """Kernel-weighted sums over all qualifying elements in the ball of radius R.
-
-        Restricted mode queries the tree of the points' own (shape, side) group: only those
-        elements qualify, and near corners the global tree's nearest neighbours are mostly
-        elements of the other shapes.
-        """
-        num = np.zeros((len(P), L.shape[1]))
-        den = np.zeros(len(P))
-        if not restricted:
-            self._tree_sums(self.tree, None, P, Nq, L, R, None, np.arange(len(P)), num, den)
-            return num, den
-        for s, sd in np.unique(np.stack([S, D], 1), axis=0):
-            rows = np.flatnonzero((S == s) & (D == sd))
-            idx, tree = self._group(int(s), int(sd))
-            if tree is not None:
-                self._tree_sums(tree, idx, P, Nq, L, R, min_cos, rows, num, den)
-        return num, den
-
-    def _tree_sums(self, tree, idx, P, Nq, L, R, min_cos, rows, num, den):
-        """Write the sums of ``rows`` over the elements of ``tree`` (global indices ``idx``, or
-        all elements when None) into ``num`` and ``den`` (exact: K grows until the ball is
-        exhausted); ``min_cos`` None: no normal test."""
-        n = tree.n
-        K = 16
-        while len(rows):
-            Kq = min(K, n)
-            d, i = tree.query(P[rows], k=Kq, distance_upper_bound=R,
-                              workers=-1 if len(rows) > 20_000 else 1)
-            d = d.reshape(len(rows), Kq)
-            i = i.reshape(len(rows), Kq)
-            valid = i < n
-            ii = np.where(valid, i, 0)
-            if idx is not None:
-                ii = idx[ii]
-            w = self.area[ii] * np.square(1.0 - np.square(np.where(valid, d, R) / R))
-            ok = valid
-            if min_cos is not None:
-                ok = ok & (np.einsum("kjc,kc->kj", self.n[ii], Nq[rows]) > min_cos)
-            w = np.where(ok, w, 0.0)
-            # rows whose K-th neighbour is still inside the ball may have more: redo them with 2K
-            more = valid[:, -1] & (Kq < n)
-            done = ~more
-            r = rows[done]
-            den[r] = w[done].sum(1)
-            num[r] = np.einsum("kj,kjc->kc", w[done], L[ii[done]])
-            rows = rows[more]
-            K *= 2
+    @property
+    def tree(self) -> cKDTree | None:
+        """A :class:`scipy.spatial.cKDTree` of all elements (built on first use)."""
+        if self._tree is None and len(self.p):
+            self._tree = cKDTree(self.p)
+        return self._tree
 
     def _group(self, shape: int, side: int):
         key = (shape, side)

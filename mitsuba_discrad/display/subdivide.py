@@ -43,6 +43,8 @@ import time
 
 import numpy as np
 
+from .mesh_kernels import longest_edges, unique_rows
+
 DEFAULT_CONTROL_DENSITY = 3
 DEFAULT_MAX_FACES = 2_000_000
 _EVAL_BATCH = 20_000  # faces per block of the pairwise colour distance
@@ -287,9 +289,7 @@ class _Mesh:
 
 
 def _longest(V, F) -> np.ndarray:
-    T = V[F]
-    e = np.stack([T[:, 1] - T[:, 0], T[:, 2] - T[:, 1], T[:, 0] - T[:, 2]], axis=1)
-    return np.sqrt(np.einsum("mjc,mjc->mj", e, e).max(axis=1))
+    return longest_edges(np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64))
 
 
 def adaptive_subdivide(V, F, radiance_fn, *, min_size: float, size_limit: float,
@@ -482,8 +482,7 @@ def weld_vertices(V, F, tol: float = 0.0):
     """
     V = np.asarray(V, np.float64)
     q = np.round(V / tol).astype(np.int64) if tol > 0 else V
-    _, first, inv = np.unique(q, axis=0, return_index=True, return_inverse=True)
-    inv = inv.ravel()
+    first, inv = unique_rows(q)
     return V[first], inv[np.asarray(F, np.int64)], inv
 
 

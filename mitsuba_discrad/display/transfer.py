@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .mesh_kernels import corner_normals
 from .point_radiance import DEFAULT_MIN_COS, DEFAULT_RADIUS, ElementIndex, element_index
 
 DEFAULT_CREASE_ANGLE = 30.0
@@ -77,38 +78,20 @@ def _corner_normals(V, F, N, A, crease_angle):
 
     Returns ``CN`` (3 m, 3) unit normals (corner ``3 f + j``) and ``smooth`` (3 m,) bool: every
     face incident to the corner's vertex is within the angle (then ``CN`` is the vertex normal).
-    Vectorised over corners, one step per rank of incident face: O(sum of corner valences).  A
-    mesh whose normals all lie within ``crease_angle / 2`` of their mean (a planar wall) is smooth
-    everywhere and skips the loop.
+    One compiled loop over corners (:func:`.mesh_kernels.corner_normals`), O(sum of corner
+    valences).  A mesh whose normals all lie within ``crease_angle / 2`` of their mean (a
+    planar wall) is smooth everywhere and skips the loop.
     """
     m = len(F)
     v = F.ravel()  # corner c = 3 f + j
-    f_of = np.repeat(np.arange(m), 3)
     cos_max = np.cos(np.radians(crease_angle))
     vn = vertex_normals(V, F, N, A)
     nbar = _unit((N * A[:, None]).sum(0))
     if m == 0 or (N @ nbar >= np.cos(np.radians(crease_angle) / 2)).all():
         return vn[v], np.ones(3 * m, bool)
-    order = np.argsort(v, kind="stable")
-    val = np.bincount(v, minlength=len(V))
-    first = np.concatenate([[0], np.cumsum(val)[:-1]])
-    start, count = first[v], val[v]
-    wN = N * A[:, None]
-    acc = np.zeros((3 * m, 3))
-    nclose = np.zeros(3 * m, np.int64)
-    act = np.arange(3 * m)
-    t = 0
-    while len(act):
-        act = act[count[act] > t]
-        g = f_of[order[start[act] + t]]
-        close = np.einsum("ij,ij->i", N[g], N[f_of[act]]) >= cos_max - 1e-12
-        acc[act[close]] += wN[g[close]]
-        nclose[act[close]] += 1
-        t += 1
-    nrm = np.linalg.norm(acc, axis=1, keepdims=True)
-    CN = np.where(nrm > 1e-300, acc / np.maximum(nrm, 1e-300), N[f_of])
-    smooth = nclose == count
-    CN[smooth] = vn[v[smooth]]
+    N = np.ascontiguousarray(N, np.float64)
+    CN, smooth = corner_normals(np.ascontiguousarray(v, np.int64), N, N * A[:, None], vn,
+                                cos_max - 1e-12)
     return CN, smooth
 
 

@@ -318,6 +318,11 @@ def mesh_shape(mesh, bsdf=None, emitter=None):
     uv, normals = getattr(mesh, "uv", None), getattr(mesh, "normals", None)
     m = mi.Mesh(mesh.id, len(mesh.V), len(mesh.F), props, has_vertex_normals=normals is not None,
                 has_vertex_texcoords=uv is not None)
+    # the attributes are declared with a placeholder and set through the parameters: Mitsuba's
+    # add_attribute takes ~1.4 s per million vertices with the full buffer, setting it ~1 ms
+    attrs = radiance_attributes(mesh)
+    for name, _ in attrs:
+        m.add_attribute(name, 3, [0.0, 0.0, 0.0])
     p = mi.traverse(m)
     p["vertex_positions"] = mi.Float(np.asarray(mesh.V, np.float32).ravel())
     p["faces"] = mi.UInt32(np.asarray(mesh.F, np.uint32).ravel())
@@ -325,9 +330,9 @@ def mesh_shape(mesh, bsdf=None, emitter=None):
         p["vertex_texcoords"] = mi.Float(np.asarray(uv, np.float32).ravel())
     if normals is not None:  # shading normals, as the scene's shape has them
         p["vertex_normals"] = mi.Float(np.asarray(normals, np.float32).ravel())
+    for name, values in attrs:
+        p[name] = mi.Float(np.asarray(values, np.float32).ravel())
     p.update()
-    for name, values in radiance_attributes(mesh):
-        m.add_attribute(name, 3, mi.Float(np.asarray(values, np.float32).ravel()))
     return m
 
 

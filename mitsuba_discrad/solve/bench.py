@@ -11,6 +11,12 @@ sampling), as ``discrad solve`` does.
 The direct light is also timed against casting its rays alone (:func:`direct_vs_rays`): the
 same shadow and cosine rays, prepared in advance, cast by ``ray_test`` and
 ``ray_intersect_preliminary`` (traversal only), both in the same process.
+
+Issue 14's ratios (:func:`command_vs_path`): the default ``discrad solve`` command's work
+(:func:`.pipeline.solve_scene` with the default :class:`.pipeline.Params`, the display meshes,
+the solution written to a temporary folder) against a Mitsuba ``path`` image of the same scene
+(:data:`PATH_SPP` spp at :data:`PATH_RES`, warm), cold (the process's first solve) and warm;
+and the line set-up's time over the sweeps'.  Targets: :data:`TARGETS`.
 """
 
 from __future__ import annotations
@@ -24,6 +30,60 @@ from .pipeline import Params, solve_scene
 
 STAGES = ("voxelise", "transport", "direct", "solve")  # "solve": the sweeps
 DEFAULT_LADDER = ((48, 4.0), (64, 4.0), (96, 4.0), (128, 4.0), (64, 6.0), (96, 6.0))
+#: the ``path`` image the default solve is compared with (:func:`command_vs_path`)
+PATH_SPP = 256
+PATH_RES = (256, 256)
+#: issue 14: command / path image, and line set-up / sweeps, at most
+TARGETS = {"command_to_path": 0.25, "setup_to_sweeps": 2.0}
+
+
+def command_vs_path(scene, after_solve, path_seconds, params: Params | None = None) -> dict:
+    """The default solve command's seconds against a ``path`` image's, cold and warm.
+
+    Parameters
+    ----------
+    scene : str or SceneModel
+        As ``discrad solve`` takes it (a name is loaded inside the timed solve, as there).
+    after_solve : callable(Result) -> dict
+        The command's work after the solve, seconds per stage (the display meshes, the
+        solution written to a temporary folder; those stages sit above this one).
+    path_seconds : callable(SceneModel) -> float
+        Seconds of a ``path`` image of :data:`PATH_SPP` spp at :data:`PATH_RES`, warm (its
+        kernels compiled by an untimed render first), kernel work finished (``dr.eval``,
+        ``dr.sync_thread``).
+    params : Params, optional
+        The solve's parameters; default the command's (``Params()``).
+
+    Returns
+    -------
+    dict
+        ``cold`` and ``warm``: the solve's stages, the stages of ``after_solve`` and
+        ``command`` (their sum) in seconds, ``setup_to_sweeps`` (the transport set-up over the
+        sweeps); ``path_seconds``; ``command_to_path`` (cold and warm); ``targets``.  Cold is
+        the first call in the process only when nothing solved before it.
+    """
+    import time
+
+    def command():
+        t = time.perf_counter()
+        r = solve_scene(scene, params or Params())
+        stages = {k: float(v) for k, v in r.seconds.items() if k != "total"}
+        stages.update({k: float(v) for k, v in after_solve(r).items()})
+        stages["command"] = time.perf_counter() - t
+        stages["setup_to_sweeps"] = stages["transport"] / max(stages["solve"], 1e-12)
+        return r, stages
+
+    _, cold = command()
+    r, warm = command()
+    path = float(path_seconds(r.scene))
+    return {"scene": str(scene), "elements": len(r.elements),
+            "directions": r.transport.directions, "cold": cold, "warm": warm,
+            "path_spp": PATH_SPP, "path_resolution": list(PATH_RES), "path_seconds": path,
+            "command_to_path": {k: v["command"] / max(path, 1e-12)
+                                for k, v in (("cold", cold), ("warm", warm))},
+            "setup_to_sweeps": {"cold": cold["setup_to_sweeps"],
+                                "warm": warm["setup_to_sweeps"]},
+            "targets": dict(TARGETS)}
 
 
 def run(scene="cornell-box", ladder=DEFAULT_LADDER, method="lines", log=None) -> dict:

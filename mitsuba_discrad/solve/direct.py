@@ -66,8 +66,61 @@ def sample_pattern(m: int, seed: int = 0) -> np.ndarray:
     estimate's error is a smooth function of the receiver (a fixed quadrature) instead of
     independent noise per element, which the display would show as voxel-sized speckle and
     the adaptive subdivision would chase.
+
+    The points are kept on disk (:func:`_pattern_file`) once computed: they depend only on
+    ``m``, ``seed`` and scipy's version, and computing them imports ``scipy.stats`` (0.5-1 s
+    in a fresh process, more than the direct light's kernels take on the Cornell box).
     """
-    return sobol_pattern(m, 7, seed)
+    key = (int(m), int(seed))
+    if key not in _PATTERNS:
+        _PATTERNS[key] = _load_or_make_pattern(*key)
+    return _PATTERNS[key].copy()
+
+
+#: (m, seed) -> pattern, this process's copies of :func:`sample_pattern`
+_PATTERNS: dict = {}
+_DIMS = 7
+
+
+def _pattern_file(m: int, seed: int):
+    """``$XDG_CACHE_HOME/mitsuba-discrad/patterns/sobol-<m>x7-s<seed>-scipy<version>.npy``
+    (``~/.cache`` without ``XDG_CACHE_HOME``), or None where no cache folder can be named."""
+    import os
+    from pathlib import Path
+
+    import scipy
+
+    try:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    except RuntimeError:  # no home directory
+        return None
+    return (base / "mitsuba-discrad" / "patterns"
+            / f"sobol-{m}x{_DIMS}-s{seed}-scipy{scipy.__version__}.npy")
+
+
+def _load_or_make_pattern(m: int, seed: int) -> np.ndarray:
+    """The pattern from its file when that holds a valid one, else computed (and written, if
+    the folder is writable: a failure to write only costs the next process the computation)."""
+    import os
+
+    path = _pattern_file(m, seed)
+    if path is not None:
+        try:
+            U = np.load(path, allow_pickle=False)
+            if U.shape == (m, _DIMS) and U.dtype == np.float64 and np.all((U >= 0) & (U < 1)):
+                return U
+        except (OSError, ValueError, EOFError):
+            pass
+    U = sobol_pattern(m, _DIMS, seed)
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npy")
+            np.save(tmp, U)
+            os.replace(tmp, path)
+        except OSError:
+            pass
+    return U
 
 
 def direct_irradiance(mi_scene, p: np.ndarray, n: np.ndarray, samples: int = DEFAULT_DIRECT_SAMPLES,

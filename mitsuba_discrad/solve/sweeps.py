@@ -26,6 +26,9 @@ geometrically from ``L_0 = 0``; the number of sweeps grows like ``1 / (1 - rho)`
 
 Stopping: the max relative change between two sweeps (``max_i |L_{k+1} - L_k| / max(L_{k+1},
 floor)``, the floor being 1e-6 of the largest radiance) falls below ``tol``, or ``max_iterations``.
+It is computed on the host (float32, as on the device) from each sweep's read-back, which is
+also the solution's: no device reduction, one wait per sweep.  Dr.Jit launches a sweep's kernels
+asynchronously, so a profile that times the residual alone shows it waiting for the sweep.
 """
 
 from __future__ import annotations
@@ -210,14 +213,23 @@ class _Kernel:
         return E + rho * acc
 
 
-def _residual(L_new, L) -> tuple[float, float]:
-    """Max relative change between two sweeps, and the largest radiance."""
-    import drjit as dr
+def _host(L) -> np.ndarray:
+    """``L`` (Color3f) on the host, (3, n) float32: one readback per sweep (it waits for the
+    sweep's kernels; Dr.Jit runs them asynchronously, so the time of a sweep shows up here)."""
+    return np.stack([np.array(L.x), np.array(L.y), np.array(L.z)])
 
-    top = float(np.max(np.asarray(dr.max(L_new, axis=None))))
-    floor = max(top * 1e-6, 1e-30)
-    rel = dr.abs(L_new - L) / dr.maximum(L_new, floor)
-    return float(np.max(np.asarray(dr.max(rel, axis=None)))), top
+
+def _residual(L_new: np.ndarray, L: np.ndarray) -> tuple[float, float]:
+    """Max relative change between two sweeps (host copies, :func:`_host`), and the largest
+    radiance: ``max |L_new - L| / max(L_new, floor)``, ``floor = 1e-6 max L_new``, in float32
+    (as the device computed it: bit-identical, without its two reductions and their waits)."""
+    top = float(L_new.max()) if L_new.size else 0.0
+    floor = np.float32(max(top * 1e-6, 1e-30))
+    if not L_new.size:
+        return 0.0, top
+    rel = np.abs(L_new - L)
+    rel /= np.maximum(L_new, floor)
+    return float(rel.max()), top
 
 
 def solve(T: Transport, rho: np.ndarray, E: np.ndarray, *, solver: str = "jacobi",
@@ -267,6 +279,7 @@ def solve(T: Transport, rho: np.ndarray, E: np.ndarray, *, solver: str = "jacobi
     K = _Kernel(T, rho, E, np.asarray(L_env, dtype=np.float64), D)
     n = K.n
     L = dr.zeros(mi.Color3f, n)
+    L_host = np.zeros((3, n), np.float32)
     residuals: list[float] = []
     sweep_seconds: list[float] = []
     bounds = np.linspace(0, n, min(max(blocks, 1), max(n, 1)) + 1).astype(np.int64)
@@ -275,9 +288,10 @@ def solve(T: Transport, rho: np.ndarray, E: np.ndarray, *, solver: str = "jacobi
     for it in range(1, max_iterations + 1):
         ts = time.perf_counter()
         L_new = _jacobi_sweep(K, L) if solver == "jacobi" else _gauss_seidel_sweep(K, L, bounds)
-        r, mx = _residual(L_new, L)
+        L_new_host = _host(L_new)
+        r, mx = _residual(L_new_host, L_host)
         sweep_seconds.append(time.perf_counter() - ts)
-        L = L_new
+        L, L_host = L_new, L_new_host
         if not (np.isfinite(r) and np.isfinite(mx)):
             raise SolverError(f"the iteration produced NaN/inf at sweep {it}; check the "
                               f"scene's reflectance and emission")
@@ -289,7 +303,7 @@ def solve(T: Transport, rho: np.ndarray, E: np.ndarray, *, solver: str = "jacobi
             break
         if it > 20 and r > 10 * residuals[max(0, it - 11)] and r > 1.0:
             raise SolverError(f"the iteration diverges (relative change {r:.3g} at sweep {it})")
-    L_np = np.stack([np.array(L.x), np.array(L.y), np.array(L.z)], axis=1).astype(np.float64)
+    L_np = np.ascontiguousarray(L_host.T, dtype=np.float64)
     if not np.all(np.isfinite(L_np)):
         raise SolverError("the solution contains NaN/inf")
     return Solve(L_np, it, residuals[-1], residuals, time.perf_counter() - t0, solver,

@@ -11,7 +11,10 @@ cores, best of two; the sweeps of the same solve in brackets): the Cornell box a
 64 (27.5k elements, 339 half directions) took 4.99 s with the numpy set-up this replaces (a
 vectorised pass per direction, ``lexsort``, a masked walk of ``max_skip`` steps, scipy's
 duplicate summation), 0.51 s with these kernels (0.16 s); at resolution 96 7.2 s, 1.9 s
-(0.54 s).
+(0.54 s).  :func:`entries` in two passes (issue 14) then took 0.25 s of CPU over the 339
+directions where the one-pass version, which grew its arrays inside the loop, took 0.55 s, and
+the whole set-up 0.79 s of CPU where it took 1.20 s (best of 6, alternating, in one process,
+on a loaded machine).
 
 Floating point follows the numpy code this replaces, operation by operation, so that every
 ``t``, every guard and every weight is bit-identical to it (numba does not contract ``a * b + c``
@@ -43,17 +46,41 @@ _OFF = 1 << 31  # line key: (qu + off) * 2^32 + (qv + off)
 
 
 @njit(nogil=True, cache=True)
+def _bounds(c, half, u, v, s, shift0, shift1, i):
+    """The candidate lattice points of element ``i``: ``u0 .. u1`` x ``v0 .. v1``, those inside
+    the projection of its box (widened by 1e-9 cell)."""
+    c0, c1, c2 = c[i, 0], c[i, 1], c[i, 2]
+    h0, h1, h2 = half[i, 0], half[i, 1], half[i, 2]
+    cu = (c0 * u[0] + c1 * u[1] + c2 * u[2] - shift0) / s
+    cv = (c0 * v[0] + c1 * v[1] + c2 * v[2] - shift1) / s
+    ru = (h0 * abs(u[0]) + h1 * abs(u[1]) + h2 * abs(u[2])) / s
+    rv = (h0 * abs(v[0]) + h1 * abs(v[1]) + h2 * abs(v[2])) / s
+    return (np.int64(math.ceil(cu - ru - 1e-9)), np.int64(math.floor(cu + ru + 1e-9)),
+            np.int64(math.ceil(cv - rv - 1e-9)), np.int64(math.floor(cv + rv + 1e-9)))
+
+
+@njit(nogil=True, cache=True)
 def entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, omega, u, v, s, shift0, shift1, tol):
     """Every (element, line) pair whose centre ray meets the element's box, in element order,
     then lattice ``qu``, then ``qv`` (the order of the numpy code).
 
     ``ndw, nu_, nv_`` are ``n . omega, n . u, n . v`` and ``np_ = n . p`` per element; ``c``,
     ``half`` the centre and half-extent of each element's box.  The candidate lattice points
-    are those inside the box's projection (widened by 1e-9 cell); each is then tested exactly.
-    Returns ``e, qu, qv, t``.
+    are those inside the box's projection (widened by 1e-9 cell, :func:`_bounds`); each is then
+    tested exactly.  Two passes: the first finds and counts the candidates, so that the output
+    arrays are allocated once at their final capacity (growing them inside the loop made numba
+    count references to them for every element: 1.5x the time).  Returns ``e, qu, qv, t``.
     """
     n = len(ndw)
-    cap = max(1024, 2 * n)
+    lim = np.zeros((n, 4), np.int64)  # u0, u1, v0, v1; empty (0, -1, 0, -1) where skipped
+    cap = 0
+    for i in range(n):
+        if abs(ndw[i]) > 1e-7:
+            u0, u1, v0, v1 = _bounds(c, half, u, v, s, shift0, shift1, i)
+            cap += max(u1 - u0 + 1, 0) * max(v1 - v0 + 1, 0)
+            lim[i, 0], lim[i, 1], lim[i, 2], lim[i, 3] = u0, u1, v0, v1
+        else:
+            lim[i, 1] = lim[i, 3] = -1
     e = np.empty(cap, np.int64)
     qu = np.empty(cap, np.int64)
     qv = np.empty(cap, np.int64)
@@ -64,25 +91,10 @@ def entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, omega, u, v, s, shift
     w0, w1, w2 = omega[0], omega[1], omega[2]
     flat_tol = 2 * tol
     for i in range(n):
+        u0, u1, v0, v1 = lim[i, 0], lim[i, 1], lim[i, 2], lim[i, 3]
+        if u1 < u0 or v1 < v0:
+            continue
         di = ndw[i]
-        if not abs(di) > 1e-7:
-            continue
-        c0, c1, c2 = c[i, 0], c[i, 1], c[i, 2]
-        h0, h1, h2 = half[i, 0], half[i, 1], half[i, 2]
-        cu = (c0 * u_0 + c1 * u_1 + c2 * u_2 - shift0) / s
-        cv = (c0 * v_0 + c1 * v_1 + c2 * v_2 - shift1) / s
-        ru = (h0 * abs(u_0) + h1 * abs(u_1) + h2 * abs(u_2)) / s
-        rv = (h0 * abs(v_0) + h1 * abs(v_1) + h2 * abs(v_2)) / s
-        u0 = np.int64(math.ceil(cu - ru - 1e-9))
-        v0 = np.int64(math.ceil(cv - rv - 1e-9))
-        u1 = np.int64(math.floor(cu + ru + 1e-9))
-        v1 = np.int64(math.floor(cv + rv + 1e-9))
-        ncand = max(u1 - u0 + 1, 0) * max(v1 - v0 + 1, 0)
-        if ncand == 0:
-            continue
-        if k + ncand > cap:
-            cap = 2 * (k + ncand)
-            e, qu, qv, t = _grow_i(e, cap), _grow_i(qu, cap), _grow_i(qv, cap), _grow_f(t, cap)
         pi, nui, nvi = np_[i], nu_[i], nv_[i]
         # the box test of the numpy code: x >= min - tol and (x < max - tol, or x <= max + tol
         # on a flat axis), each bound computed as there
@@ -112,20 +124,6 @@ def entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, omega, u, v, s, shift
                 t[k] = tt
                 k += np.int64(ok)
     return e[:k], qu[:k], qv[:k], t[:k]
-
-
-@njit(nogil=True, cache=True)
-def _grow_i(x, cap):
-    y = np.empty(cap, x.dtype)
-    y[:len(x)] = x
-    return y
-
-
-@njit(nogil=True, cache=True)
-def _grow_f(x, cap):
-    y = np.empty(cap, x.dtype)
-    y[:len(x)] = x
-    return y
 
 
 @njit(nogil=True, cache=True)
@@ -362,7 +360,7 @@ def coalesce(indptr, cols, vals, scale, rlo, rhi, n):
                 out_idx[m] = cj
                 m += 1
             acc[cj] += vals[j]
-        out_idx[m0:m] = np.sort(out_idx[m0:m])
+        out_idx[m0:m].sort()  # in place: no array per row
         for q in range(m0, m):
             cj = out_idx[q]
             out_val[q] = scale[r] * acc[cj]

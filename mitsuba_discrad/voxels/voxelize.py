@@ -33,6 +33,7 @@ import numpy as np
 from ..errors import DiscradError, ParameterError
 from ..scene.materials import eval_emission, eval_reflectance
 from ..scene.model import SceneModel
+from . import voxel_kernels
 
 #: The 26 lattice directions (unit), used to bin facet orientations.
 LATTICE_DIRS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
@@ -205,75 +206,24 @@ def sample_faces(T: np.ndarray, N: np.ndarray, origin: np.ndarray, delta: float)
         Barycentric coordinates of each sample.
     """
     m = len(T)
-    k = np.argmax(np.abs(N), axis=1)
-    a = (k + 1) % 3
-    b = (k + 2) % 3
-    r = np.arange(m)
-    U = (T[r[:, None], np.arange(3)[None, :], a[:, None]] - origin[a][:, None]) / delta  # (m,3)
-    W = (T[r[:, None], np.arange(3)[None, :], b[:, None]] - origin[b][:, None]) / delta
+    if m == 0:
+        return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3))
     # sample centres at (i + o) delta with an irrational offset o (not 1/2): a facet edge that
     # lies on the lattice (the diagonal of an axis-aligned square) then never passes exactly
     # through samples, which both triangles would count (extra area along the diagonal)
-    o = SAMPLE_OFFSET
-    i0 = np.ceil(U.min(1) - o).astype(np.int64)
-    i1 = np.floor(U.max(1) - o).astype(np.int64)
-    j0 = np.ceil(W.min(1) - o).astype(np.int64)
-    j1 = np.floor(W.max(1) - o).astype(np.int64)
-    nu = np.maximum(i1 - i0 + 1, 0)
-    nv = np.maximum(j1 - j0 + 1, 0)
-    count = nu * nv
-    out_tri, out_P, out_bary = [], [], []
-    # batch triangles so that candidates in flight stay bounded
-    csum = np.cumsum(count)
-    start = 0
-    while start < m:
-        limit = (csum[start - 1] if start > 0 else 0) + SAMPLE_BATCH
-        stop = max(int(np.searchsorted(csum, limit, side="right")), start + 1)
-        sel = np.arange(start, min(stop, m))
-        start = sel[-1] + 1
-        c = count[sel]
-        if c.sum() == 0:
-            continue
-        tri = np.repeat(sel, c)
-        local = np.arange(c.sum()) - np.repeat(np.cumsum(c) - c, c)
-        uu = i0[tri] + local // nv[tri] + o
-        vv = j0[tri] + local % nv[tri] + o
-        # barycentric coordinates in the projection
-        u0, u1, u2 = U[tri, 0], U[tri, 1], U[tri, 2]
-        w0, w1, w2 = W[tri, 0], W[tri, 1], W[tri, 2]
-        det = (u1 - u0) * (w2 - w0) - (u2 - u0) * (w1 - w0)
-        l1 = ((uu - u0) * (w2 - w0) - (u2 - u0) * (vv - w0)) / det
-        l2 = ((u1 - u0) * (vv - w0) - (uu - u0) * (w1 - w0)) / det
-        l0 = 1.0 - l1 - l2
-        eps = -1e-9
-        inside = (l0 >= eps) & (l1 >= eps) & (l2 >= eps)
-        tri, l0, l1, l2 = tri[inside], l0[inside], l1[inside], l2[inside]
-        bary = np.stack([l0, l1, l2], axis=1)
-        out_tri.append(tri)
-        out_bary.append(bary)
-        out_P.append(np.einsum("sj,sjd->sd", bary, T[tri]))
-    if not out_tri:
-        return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3))
-    return np.concatenate(out_tri), np.concatenate(out_P), np.concatenate(out_bary)
+    tri, bary = voxel_kernels.face_samples(np.ascontiguousarray(T, np.float64),
+                                           np.ascontiguousarray(N, np.float64),
+                                           np.asarray(origin, np.float64), float(delta),
+                                           SAMPLE_OFFSET, min(SAMPLE_BATCH, 4 * m))
+    P = np.einsum("sj,sjd->sd", bary, T[tri])
+    return tri, P, bary
 
 
 def sample_edges(T: np.ndarray, delta: float):
-    """Points along every triangle edge at spacing <= delta: (tri, P, bary)."""
-    tris, Ps, barys = [], [], []
-    for e in range(3):
-        A, B = T[:, e], T[:, (e + 1) % 3]
-        L = np.linalg.norm(B - A, axis=1)
-        n = np.maximum(np.ceil(L / delta).astype(np.int64), 1)
-        tri = np.repeat(np.arange(len(T)), n)
-        local = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
-        t = (local + 0.5) / n[tri]
-        bary = np.zeros((len(tri), 3))
-        bary[:, e] = 1 - t
-        bary[:, (e + 1) % 3] = t
-        tris.append(tri)
-        barys.append(bary)
-        Ps.append(A[tri] + t[:, None] * (B - A)[tri])
-    return np.concatenate(tris), np.concatenate(Ps), np.concatenate(barys)
+    """Points along every triangle edge at spacing <= delta: (tri, P, bary), edge 0 of every
+    triangle first, then edges 1 and 2."""
+    T = np.ascontiguousarray(T, np.float64)
+    return voxel_kernels.edge_samples(T, voxel_kernels.edge_counts(T, float(delta)))
 
 
 def voxelize(scene: SceneModel, resolution: int | None = None, voxel_size: float | None = None,
@@ -307,18 +257,12 @@ def voxelize(scene: SceneModel, resolution: int | None = None, voxel_size: float
     S = len(scene.shapes)
     uniq, inv = _element_keys(grid, T, N, fshape, tri, P, S)
     ne = len(uniq)
-
-    def wsum(x):
-        return np.bincount(inv, weights=x, minlength=ne)
-
-    area = wsum(w)
-    p = np.stack([wsum(w * P[:, c]) for c in range(3)], 1) / area[:, None]
-    nsum = np.stack([wsum(w * N[tri, c]) for c in range(3)], 1)
-    n = nsum / np.maximum(np.linalg.norm(nsum, axis=1, keepdims=True), 1e-300)
     # reflectance and emission: evaluated at the samples (textures are not averaged per face)
-    rho_s, E_s = _sample_values(scene, fshape[tri], fface[tri], bary)
-    rho = np.stack([wsum(w * rho_s[:, c]) for c in range(3)], 1) / area[:, None]
-    E = np.stack([wsum(w * E_s[:, c]) for c in range(3)], 1) / area[:, None]
+    rho_s, E_s = _sample_values(scene, fshape, fface, tri, bary)
+    # area-weighted sums per element (np.bincount(inv, weights=w * x) of each column, fused)
+    area, pw, nsum, rw, Ew = voxel_kernels.element_sums(inv, tri, w, P, N, rho_s, E_s, ne)
+    p, rho, E = pw / area[:, None], rw / area[:, None], Ew / area[:, None]
+    n = nsum / np.maximum(np.linalg.norm(nsum, axis=1, keepdims=True), 1e-300)
     vox = grid.unkey(uniq // (S * 26))
     bmin, bmax = _element_boxes(grid, T, tri, P, inv, ne, vox, delta)
     shape = ((uniq // 26) % S).astype(np.int32)
@@ -356,7 +300,9 @@ def _weighted_samples(T, N, A, origin, delta, progress=None):
     tri = np.concatenate([tri, etri])
     P = np.concatenate([P, eP])
     bary = np.concatenate([bary, ebary])
-    missing = np.setdiff1d(np.arange(len(T)), tri)
+    sampled = np.zeros(len(T), bool)
+    sampled[tri] = True
+    missing = np.flatnonzero(~sampled)
     if len(missing):
         tri = np.concatenate([tri, missing])
         P = np.concatenate([P, T[missing].mean(1)])
@@ -371,25 +317,39 @@ def _element_keys(grid: Grid, T, N, fshape, tri, P, S: int):
     the sorted distinct keys and each sample's index into them."""
     # voxel of each sample; a sample exactly on a voxel face (a facet edge on a grid plane) goes
     # to the side of its own facet: nudge it a hair towards the facet's centroid
-    ijk = grid.voxel_of(P + 1e-6 * grid.h * _unit(T[tri].mean(1) - P))
-    np.clip(ijk, 0, grid.dims - 1, out=ijk)
-    vkey = grid.key(ijk)
-    bins = np.argmax(N @ LATTICE_DIRS.T, axis=1)  # orientation bin of each face
-    ekey = (vkey * S + fshape[tri]) * 26 + bins[tri]
-    return np.unique(ekey, return_inverse=True)
+    # orientation bin of each face (in blocks of faces: no (m, 26) temporary)
+    bins = np.concatenate([np.argmax(N[i:i + 65536] @ LATTICE_DIRS.T, axis=1)
+                           for i in range(0, len(N), 65536)] or [np.zeros(0, np.int64)])
+    ekey = voxel_kernels.sample_keys(T, tri, P, np.asarray(grid.origin, np.float64),
+                                     float(grid.h), np.asarray(grid.dims, np.int64),
+                                     fshape.astype(np.int64), bins.astype(np.int64), S)
+    # np.unique(ekey, return_inverse=True), by hashing: few distinct keys, many samples
+    first, idx = voxel_kernels.dedup(ekey)
+    order = np.argsort(first)
+    rank = np.empty(len(first), np.int64)
+    rank[order] = np.arange(len(first))
+    return first[order], rank[idx]
 
 
-def _sample_values(scene: SceneModel, sshape, sface, bary):
-    """Reflectance and emitted radiance at every sample (shape, face, barycentric), (s, 3) each:
-    textured reflectance and textured area emitters are evaluated at the sample's ``uv``."""
-    rho_s = np.zeros((len(sshape), 3))
-    E_s = np.zeros((len(sshape), 3))
+def _sample_values(scene: SceneModel, fshape, fface, tri, bary):
+    """Reflectance and emitted radiance at every sample (its face ``tri`` into the faces of
+    :func:`_faces`, of shape ``fshape`` and index ``fface`` in it; barycentric ``bary``), (s, 3)
+    each: textured reflectance and textured area emitters are evaluated at the sample's ``uv``,
+    other shapes take their face values (one gather for all of them)."""
+    shapes = [s for s in scene.shapes if s.material != "none"]
+    rho_s = np.concatenate([s.rho for s in shapes]).astype(np.float64)[tri]
+    E_s = np.zeros((len(tri), 3))
     for si, s in enumerate(scene.shapes):
-        m = sshape == si
+        if not (s.textured or s.emitting) or s.material == "none":
+            continue
+        m = fshape[tri] == si
         if not m.any():
             continue
-        rho_s[m] = eval_reflectance(s, sface[m], bary[m]) if s.textured else s.rho[sface[m]]
-        E_s[m] = eval_emission(s, sface[m], bary[m]) if s.emitting else 0.0
+        sface, sbary = fface[tri[m]], bary[m]
+        if s.textured:
+            rho_s[m] = eval_reflectance(s, sface, sbary)
+        if s.emitting:
+            E_s[m] = eval_emission(s, sface, sbary)
     return rho_s, E_s
 
 
@@ -400,17 +360,7 @@ def _element_boxes(grid: Grid, T, tri, P, inv, ne: int, vox, delta: float):
     bounding boxes of the element's facets (an element must not poke past the edge of its
     facet, e.g. through the corner of a room).
     """
-    bmin = np.full((ne, 3), np.inf)
-    bmax = np.full((ne, 3), -np.inf)
-    for c in range(3):
-        np.minimum.at(bmin[:, c], inv, P[:, c])
-        np.maximum.at(bmax[:, c], inv, P[:, c])
-    fmin, fmax = T.min(1)[tri], T.max(1)[tri]
-    cmin = np.full((ne, 3), np.inf)
-    cmax = np.full((ne, 3), -np.inf)
-    for c in range(3):
-        np.minimum.at(cmin[:, c], inv, fmin[:, c])
-        np.maximum.at(cmax[:, c], inv, fmax[:, c])
+    bmin, bmax, cmin, cmax = voxel_kernels.sample_boxes(T, tri, P, inv, ne)
     lo = grid.origin + vox * grid.h
     grow = (0.5 + abs(SAMPLE_OFFSET - 0.5)) * delta  # reach the voxel faces from any sample
     bmin = np.maximum(np.maximum(bmin - grow, lo), cmin)
