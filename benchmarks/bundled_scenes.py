@@ -112,16 +112,18 @@ def solve_defaults(model):
 def hybrid(model, sol, spp: int, args) -> tuple[np.ndarray, float]:
     """The hybrid at the scene's film size with ``discrad render``'s settings (``args``: direct,
     gather, denoise): (image, seconds of a warm render, AOVs and denoiser included)."""
-    kw = {"direct": args.direct, "gather": args.gather}
+    denoise = args.denoise and min(film_size(model)) >= MIN_DENOISE_SIZE
+    # as discrad render: a denoised still is two halves, blended (render/denoise.py: blend)
+    kw = {"direct": args.direct, "gather": args.gather, "halves": denoise}
     render_solution(model, sol, "discrad", spp, None, seed=SEED + 1, **kw)  # warm-up (JIT)
     r = render_solution(model, sol, "discrad", spp, None, seed=SEED, **kw)
     img, secs = r["image"], r["seconds"]["render"]
-    if args.denoise and min(img.shape[:2]) >= MIN_DENOISE_SIZE:
+    if denoise:
         from mitsuba_discrad.render.denoise import denoise_still
 
         sensor = make_sensor(model.mi_scene, None, spp, SEED)
         denoise_still(r["scene"], sensor, img, spp, SEED)  # warm-up (AOV kernel, OIDN)
-        d = denoise_still(r["scene"], sensor, img, spp, SEED)
+        d = denoise_still(r["scene"], sensor, img, spp, SEED, halves=r.get("halves"))
         img, secs = d["image"], secs + d["seconds"]["aovs"] + d["seconds"]["denoise"]
     return img, secs
 

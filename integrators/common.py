@@ -27,8 +27,19 @@ from mitsuba_discrad.solution.format import (
 )
 
 PARAMS = ("solution", "max_depth", "glossy", "facets", "facet_width", "hide_emitters",
-          "direct", "gather", "gather_min_distance", "gather_glossy")
+          "direct", "gather", "gather_min_distance", "gather_glossy", "emitter_samples")
 GLOSSY_MODES = ("trace", "radiosity")
+#: the most ``emitter_samples`` (the loop over them is unrolled in the compiled kernel)
+MAX_EMITTER_SAMPLES = 16
+#: ``emitter_samples`` by default: the scene's emitter count, at most this many
+AUTO_EMITTER_SAMPLES = 4
+
+
+def auto_emitter_samples(scene) -> int:
+    """The default ``emitter_samples``: one per emitter of the scene, 1 to
+    :data:`AUTO_EMITTER_SAMPLES` (one emitter sample picks one emitter: with several lights
+    most of the direct light's noise is which one it picked)."""
+    return int(min(max(len(scene.emitters()), 1), AUTO_EMITTER_SAMPLES))
 DIRECT_MODES = DIRECT_LIGHT  # the ``direct`` parameter: radiosity (default) or render
 
 
@@ -50,6 +61,8 @@ def read_params(props, allowed=PARAMS, name="discrad"):
         "facet_width": float(props.get("facet_width", 1.0)),
         "hide_emitters": bool(props.get("hide_emitters", False)),
         "gather": int(props.get("gather", 0)),
+        "emitter_samples": (int(props["emitter_samples"]) if "emitter_samples" in props
+                            else None),
         "gather_min_distance": (float(props["gather_min_distance"])
                                 if "gather_min_distance" in props else None),
         "gather_glossy": props.get("gather_glossy", GATHER_GLOSSY[0]),
@@ -62,6 +75,10 @@ def read_params(props, allowed=PARAMS, name="discrad"):
     if out["direct"] not in DIRECT_MODES:
         raise ValueError(f"{name} integrator: direct={out['direct']!r} is not allowed; "
                          f"allowed: {', '.join(DIRECT_MODES)}")
+    if out["emitter_samples"] is not None and \
+            not 1 <= out["emitter_samples"] <= MAX_EMITTER_SAMPLES:
+        raise ValueError(f"{name} integrator: emitter_samples must be in 1..{MAX_EMITTER_SAMPLES}"
+                         f", got {out['emitter_samples']}")
     if out["gather"] < 0:
         raise ValueError(f"{name} integrator: gather must be >= 0, got {out['gather']}")
     gmd = out["gather_min_distance"]

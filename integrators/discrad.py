@@ -29,6 +29,17 @@ Hybrid discrete radiosity (:monosp:`discrad`)
      ``path``, every emitter type; the diffuse lobe then takes only the *indirect* incident
      radiance of the solution (``vertex_LinInd``: solutions written before it are refused).
      (Default: ``radiosity``)
+ * - emitter_samples
+   - |int|
+   - With ``direct=render``: emitter samples (each with its shadow ray) per diffuse or glossy
+     hit, combined with BSDF sampling by the power heuristic with the sample counts (Veach's
+     multi-sample model). More of them lower the direct light's noise for the price of shadow
+     rays only (the camera ray, the lookups and the gather are shared). (Default: one per
+     emitter of the scene, at most 4: one sample picks one emitter, and with several lights
+     most of the direct light's noise is which one it picked; measured on the glossy plates of
+     ``benchmarks/glossy_plates.py``, 4 spheres and a constant sky, 128x128, 64 spp: relMSE
+     1.38e-3 with 1 in 1.33 s, 5.5e-4 with 4 in 1.76 s; on the Cornell box's single light 4
+     samples change nothing, 1.41e-4 against 1.37e-4 denoised, for 1.8x the time)
  * - gather
    - |int|
    - Final gather: ``N >= 1`` rays, sampled from the diffuse lobe, at every camera-visible
@@ -49,7 +60,9 @@ Hybrid discrete radiosity (:monosp:`discrad`)
    - |string|
    - A gather ray that lands on a surface with a delta or traced glossy lobe: ``receiver``:
      that lobe's part is the lobe's albedo (one sample of it) times the receiver's own incident
-     radiance (a mirror then passes on what the receiver sees), ``diffuse``: only the hit's
+     radiance (a mirror then passes on what the receiver sees), plus, on a glossy lobe, the
+     emitters' light it reflects there (one emitter sample with a shadow ray: a spot on a
+     rough metal sphere lit the floor around it 3% too dark without), ``diffuse``: only the hit's
      diffuse radiosity part is taken (a mirror is black: its reflection is lost). Either way
      the hit's diffuse part is its radiosity. Measured on ``cornell-box-specular`` (128x128,
      gather 4, 64 spp): relMSE 5.5e-3, brightness 0.985 (receiver) against 6.4e-3, 0.957
@@ -111,6 +124,7 @@ import drjit as dr
 import mitsuba as mi
 from mitsuba_discrad.integrators.common import (
     SolutionIntegrator,
+    auto_emitter_samples,
     bsdf_context,
     facet_mask,
     incident,
@@ -136,57 +150,74 @@ def lobe_contexts(glossy: str):
     return bsdf_context(diffuse_mask), bsdf_context(traced_mask)
 
 
-def emitted(scene, si, prev_si, prev_pdf, prev_delta):
+def emitted(scene, si, prev_si, prev_pdf, prev_delta, k: int = 1):
     """Emission met at ``si`` by a ray sampled at ``prev_si`` with density ``prev_pdf``,
-    MIS-weighted against emitter sampling there (weight 1 after a delta lobe or the camera)."""
+    MIS-weighted against the ``k`` emitter samples there (weight 1 after a delta lobe or the
+    camera)."""
     ds = mi.DirectionSample3f(scene, si=si, ref=prev_si)
     em_pdf = scene.pdf_emitter_direction(prev_si, ds, ~prev_delta)
-    return mis_weight(prev_pdf, em_pdf) * ds.emitter.eval(si)
+    return mis_weight(prev_pdf, k * em_pdf) * ds.emitter.eval(si)
 
 
-def emitter_sample(scene, sampler, si, bsdf, contexts, active, null: bool = False):
-    """Direct light by one emitter sample with a shadow ray: ``sum over lobes of f cos Le / pdf
-    x MIS(emitter pdf, that lobe's pdf)`` (1 for a delta emitter), zero for a BSDF without a
+def emitter_sample(scene, sampler, si, bsdf, contexts, active, null: bool = False, k: int = 1):
+    """Direct light by ``k`` emitter samples, each with a shadow ray: their mean of ``sum over
+    lobes of f cos Le / pdf x MIS(k x emitter pdf, that lobe's pdf)`` (Veach's multi-sample
+    power heuristic with the sample counts; 1 for a delta emitter), zero for a BSDF without a
     diffuse or glossy lobe.  ``null``: the scene has pure ``null`` surfaces, which the shadow
-    ray passes."""
-    active_em = active & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
-    ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(), not null, active_em)
-    if null:
-        em_weight = dr.select(visible_past_null(scene, si, ds.p, active_em), em_weight, 0.0)
-    active_em &= ds.pdf != 0.0
-    wo = si.to_local(ds.d)
+    rays pass."""
+    smooth = active & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
     out = mi.Spectrum(0.0)
-    for ctx in contexts:
-        value, pdf = bsdf.eval_pdf(ctx, si, wo, active_em)
-        out += value * dr.select(ds.delta, 1.0, mis_weight(ds.pdf, pdf))
-    return dr.select(active_em, out * em_weight, 0.0)
+    for _ in range(k):  # unrolled: k is a small plugin constant
+        ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(), not null, smooth)
+        if null:
+            em_weight = dr.select(visible_past_null(scene, si, ds.p, smooth), em_weight, 0.0)
+        active_em = smooth & (ds.pdf != 0.0)
+        wo = si.to_local(ds.d)
+        f = mi.Spectrum(0.0)
+        for ctx in contexts:
+            value, pdf = bsdf.eval_pdf(ctx, si, wo, active_em)
+            f += value * dr.select(ds.delta, 1.0, mis_weight(k * ds.pdf, pdf))
+        out += dr.select(active_em, f * em_weight, 0.0)
+    return out / k
 
 
-def sampled_emission(scene, si, bs, active, null: bool = False):
+def sampled_emission(scene, si, bs, active, null: bool = False, k: int = 1):
     """The emitter (or environment) met by the direction ``bs`` sampled at ``si``, MIS-weighted
-    against emitter sampling (the diffuse lobe's half of the direct light; the ray goes no
+    against ``k`` emitter samples (the diffuse lobe's half of the direct light; the ray goes no
     further, but past pure ``null`` surfaces when ``null``)."""
     ray = si.spawn_ray(si.to_world(bs.wo))
     si_next = intersect_past_null(scene, ray, active) if null else \
         scene.ray_intersect(ray, active)
     ds = mi.DirectionSample3f(scene, si=si_next, ref=si)
     em_pdf = scene.pdf_emitter_direction(si, ds, active)
-    return dr.select(active, mis_weight(bs.pdf, em_pdf) * ds.emitter.eval(si_next, active), 0.0)
+    return dr.select(active, mis_weight(bs.pdf, k * em_pdf) * ds.emitter.eval(si_next, active),
+                     0.0)
+
+
+def glossy_direct(scene, sampler, si, bsdf, ctx, active, null: bool = False):
+    """The emitters' light reflected by the lobes of ``ctx`` at ``si`` towards ``-si.wi``, by
+    one emitter sample with a shadow ray (weight 1: the only estimate of it)."""
+    ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(), not null, active)
+    if null:
+        em_weight = dr.select(visible_past_null(scene, si, ds.p, active), em_weight, 0.0)
+    on = active & (ds.pdf != 0.0)
+    return dr.select(on, bsdf.eval(ctx, si, si.to_local(ds.d), on) * em_weight, 0.0)
 
 
 @dr.syntax
 def final_gather(scene, sampler, si, bsdf, contexts, Lin_own, Lin_spec, n: int,
-                 min_distance: float, emission: bool, glossy: str, active, null: bool = False):
+                 min_distance: float, emission: bool, glossy: str, active, null: bool = False,
+                 emitter_samples: int = 1):
     """The mean over ``n`` diffuse-lobe rays of ``f cos / pdf x`` the radiance each one meets:
     the radiosity's outgoing diffuse radiance at its hit (``vertex_Lin`` x the hit's diffuse
     lobe), plus, with ``emission``, the emission met (the environment on a miss), MIS-weighted
-    against emitter sampling; the receiver's own indirect incident radiance less its
-    specular-chain part (``Lin_own - Lin_spec``) for a hit nearer than ``min_distance``; with
-    ``glossy == "receiver"``, that x a glossy hit's traced lobes' albedo.  A purely specular hit
-    gathers nothing: the light through specular chains is the receiver's ``Lin_spec`` (specular
-    links and caustic photons, which gather rays cannot follow to the light), added once,
-    weighted by the rays' mean diffuse weight.  Without ``emission`` it is the indirect light
-    only."""
+    against the ``emitter_samples`` emitter samples; the receiver's own indirect incident
+    radiance less its specular-chain part (``Lin_own - Lin_spec``) for a hit nearer than
+    ``min_distance``; with ``glossy == "receiver"``, that x a glossy hit's traced lobes' albedo.
+    A purely specular hit gathers nothing: the light through specular chains is the receiver's
+    ``Lin_spec`` (specular links and caustic photons, which gather rays cannot follow to the
+    light), added once, weighted by the rays' mean diffuse weight.  Without ``emission`` it is
+    the indirect light only."""
     ctx_diffuse, ctx_traced = contexts
     G = mi.Spectrum(0.0)
     W = mi.Spectrum(0.0)  # the diffuse lobe's weight, summed: it weights Lin_spec
@@ -203,7 +234,7 @@ def final_gather(scene, sampler, si, bsdf, contexts, Lin_own, Lin_spec, n: int,
         if emission:
             ds = mi.DirectionSample3f(scene, si=si_g, ref=si)
             em_pdf = scene.pdf_emitter_direction(si, ds, on)
-            Le = mis_weight(bs.pdf, em_pdf) * ds.emitter.eval(si_g, on)
+            Le = mis_weight(bs.pdf, emitter_samples * em_pdf) * ds.emitter.eval(si_g, on)
         bsdf_g = si_g.bsdf(ray_g)
         bs_h, w_h = bsdf_g.sample(ctx_diffuse, si_g, sampler.next_1d(), sampler.next_2d(), far)
         Lo = dr.select(far & (bs_h.pdf > 0), w_h * incident(si_g, ray_g, far), 0.0)
@@ -215,6 +246,10 @@ def final_gather(scene, sampler, si, bsdf, contexts, Lin_own, Lin_spec, n: int,
             bs_t, w_t = bsdf_g.sample(ctx_traced, si_g, sampler.next_1d(), sampler.next_2d(),
                                       glossy_hit)
             Lo += dr.select(glossy_hit & (bs_t.pdf > 0), w_t * (Lin_own - Lin_spec), 0.0)
+            # ... and the emitters' light that the glossy lobe reflects there (one emitter
+            # sample, no MIS: no ray leaves the hit), which the receiver's own indirect
+            # light has not (a spot on a rough metal lighting the floor beside it)
+            Lo += glossy_direct(scene, sampler, si_g, bsdf_g, ctx_traced, glossy_hit, null)
         G += dr.select(on, w * (dr.select(short, Lin_own - Lin_spec, Lo) + Le), 0.0)
         W += dr.select(on, w, 0.0)
         k += 1
@@ -229,6 +264,7 @@ class DiscradIntegrator(SolutionIntegrator):
         super().__init__(props)
         self.max_depth = self.params["max_depth"]
         self.glossy = self.params["glossy"]
+        self.emitter_samples = self.params["emitter_samples"] or 1  # set per scene in sample
 
     def gather_at(self, scene, sampler, si, bsdf, contexts, Lin_own, active, ray):
         """:func:`final_gather` with this integrator's settings (``Lin_own``: the receiver's
@@ -236,10 +272,11 @@ class DiscradIntegrator(SolutionIntegrator):
         Lin_spec = incident(si, ray, active, specular=True)
         return final_gather(scene, sampler, si, bsdf, contexts, Lin_own, Lin_spec, self.gather,
                             float(self.gather_min_distance or 0.0), self.direct == "render",
-                            self.gather_glossy, active, self.null_surfaces)
+                            self.gather_glossy, active, self.null_surfaces, self.emitter_samples)
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
         self.bind(scene)
+        self.emitter_samples = self.params["emitter_samples"] or auto_emitter_samples(scene)
         if self.direct == "render":
             return self.sample_render(scene, sampler, ray, active)
         return self.sample_radiosity(scene, sampler, ray, active)
@@ -302,6 +339,7 @@ class DiscradIntegrator(SolutionIntegrator):
         """``direct=render``: emitter sampling + MIS per hit, the solution's indirect light."""
         ctx_diffuse, ctx_traced = lobe_contexts(self.glossy)
         contexts = (ctx_diffuse, ctx_traced) if self.glossy == "trace" else (ctx_diffuse,)
+        k = self.emitter_samples
         facet_width = 0.5 * self.facet_width * pixel_footprint(scene, sampler, ray)
         facet_offset = 0.5 * self.facet_width * pixel_offset(scene, sampler, ray)
 
@@ -319,20 +357,20 @@ class DiscradIntegrator(SolutionIntegrator):
             si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=depth == 0)
             show_emitter = (depth > 0) | (not self.hide_emitters)
             L += dr.select(show_emitter,
-                           beta * emitted(scene, si, prev_si, prev_pdf, prev_delta), 0.0)
+                           beta * emitted(scene, si, prev_si, prev_pdf, prev_delta, k), 0.0)
             hit = si.is_valid()
             if self.facets:
                 facet |= (depth == 0) & hit & facet_mask(si, facet_width * si.t + facet_offset)
             bsdf = si.bsdf(ray)
-            # direct light: one emitter sample, weighted per lobe
+            # direct light: k emitter samples, weighted per lobe
             L += beta * emitter_sample(scene, sampler, si, bsdf, contexts, hit,
-                                       self.null_surfaces)
+                                       self.null_surfaces, k)
             # diffuse part: the solution's indirect light + the emitter its direction meets
             bs_d, w_d = bsdf.sample(ctx_diffuse, si, sampler.next_1d(), sampler.next_2d(), hit)
             on_d = hit & (bs_d.pdf > 0)
             Lin_ind = incident(si, ray, on_d, indirect=True)
             at = on_d & chain_delta & (self.gather > 0)  # the final gather's hits
-            Lin = Lin_ind + sampled_emission(scene, si, bs_d, on_d & ~at, self.null_surfaces)
+            Lin = Lin_ind + sampled_emission(scene, si, bs_d, on_d & ~at, self.null_surfaces, k)
             if self.gather > 0:
                 G = self.gather_at(scene, sampler, si, bsdf, (ctx_diffuse, ctx_traced), Lin_ind,
                                    at, ray)
@@ -359,6 +397,7 @@ class DiscradIntegrator(SolutionIntegrator):
     def to_string(self):
         return (f"DiscradIntegrator[solution={self.solution!r}, max_depth={self.max_depth}, "
                 f"glossy={self.glossy!r}, direct={self.direct!r}, gather={self.gather}, "
+                f"emitter_samples={self.emitter_samples}, "
                 f"gather_min_distance={self.gather_min_distance}, "
                 f"gather_glossy={self.gather_glossy!r}, facets={self.facets}]")
 

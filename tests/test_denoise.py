@@ -160,3 +160,88 @@ def test_oidn_errors_become_one_discrad_error():
         D.denoise(color, None, color)
     out = D.denoise(np.full((8, 8, 3), np.nan, np.float32))  # NaN is set to 0 first
     assert np.isfinite(out).all()
+
+
+def test_split_spp_gives_two_halves_of_the_samples():
+    assert R.split_spp(64) == (32, 32) and R.split_spp(5) == (3, 2) and R.split_spp(2) == (1, 1)
+    assert R.split_spp(1) is None
+
+
+def _noisy_halves(I, sigma_half, seed=0):
+    rng = np.random.default_rng(seed)
+    A = I + rng.normal(0.0, sigma_half, I.shape)
+    B = I + rng.normal(0.0, sigma_half, I.shape)
+    return ((A.astype(np.float32), 8), (B.astype(np.float32), 8)), 0.5 * (A + B)
+
+
+def test_blend_weight_is_the_mse_optimum_for_a_biased_denoiser():
+    """A flat image, Gaussian noise (variance sigma^2 of N), a "denoiser" that returns the truth
+    plus a bias b, b^2 = 3 sigma^2: the best mix has w = sigma^2 / (sigma^2 + b^2) = 1/4 and
+    the error 0.75 sigma^2 (measured, 96x96, seed 0: mean w 0.249, error 0.757 sigma^2).  A
+    perfect denoiser gets w near 1 (measured 0.952) and the mix's error 0.4% of N's."""
+    I = np.full((96, 96, 3), 0.5)
+    sigma_half = 0.05
+    sigma2 = sigma_half**2 / 2
+    halves, N = _noisy_halves(I, sigma_half)
+    b = np.sqrt(3 * sigma2)
+    img, w = D.blend(halves, (I + b).astype(np.float32))
+    assert img.shape == I.shape and img.dtype == np.float32 and w.shape == (96, 96)
+    assert w.mean() == pytest.approx(0.25, abs=0.03)
+    assert ((img - I) ** 2).mean() == pytest.approx(0.75 * sigma2, rel=0.1)
+    assert ((N - I) ** 2).mean() == pytest.approx(sigma2, rel=0.05)
+    img, w = D.blend(halves, I.astype(np.float32))
+    assert w.mean() > 0.9 and ((img - I) ** 2).mean() < 0.01 * sigma2
+    # the denoised image equal to the noisy one: nothing to choose, the image is kept
+    img, w = D.blend(halves, N.astype(np.float32))
+    np.testing.assert_allclose(img, N, atol=1e-6)
+
+
+def test_blend_keeps_the_noisy_pixels_where_the_denoiser_blurs_an_edge():
+    """A step edge with little noise and a "denoiser" that blurs it over 9 pixels: the mix
+    takes the noisy image at the edge and the denoised one away from it; its error is below
+    both (measured, seed 1: 0.22 of the noise's, 0.004 of the blur's; mean w 0.003 on the two
+    edge columns, 0.97 away from it)."""
+    from scipy.ndimage import uniform_filter1d
+
+    I = np.zeros((64, 64, 3))
+    I[:, 32:] = 1.0
+    halves, N = _noisy_halves(I + 0.2, 0.02, seed=1)
+    blur = uniform_filter1d(I + 0.2, 9, axis=1, mode="nearest").astype(np.float32)
+    img, w = D.blend(halves, blur)
+    err = {k: ((x - I - 0.2) ** 2).mean() for k, x in (("mix", img), ("noisy", N),
+                                                           ("blur", blur))}
+    assert err["mix"] < 0.35 * err["noisy"] and err["mix"] < 0.05 * err["blur"], err
+    assert w[:, 31:33].mean() < 0.05 and w[:, :16].mean() > 0.9
+
+
+def _halves_blend(scene, res, spp_half, seed, ref, noise):
+    parts = []
+    for s in (seed, seed + R.HALF_SEED_OFFSET):
+        img, _ = R.render_image(scene.mi_scene, R.integrator_dict("path"),
+                                R.make_sensor(scene.mi_scene, res, spp_half, s), spp_half, s)
+        parts.append((img, spp_half))
+    N = 0.5 * (parts[0][0] + parts[1][0])
+    sensor = R.make_sensor(scene.mi_scene, res, 2 * spp_half, seed)
+    d = D.denoise_still(scene.mi_scene, sensor, N, 2 * spp_half, seed)
+    b = D.denoise_still(scene.mi_scene, sensor, N, 2 * spp_half, seed, halves=tuple(parts))
+    assert set(b["seconds"]) == {"aovs", "denoise"} and 0 <= b["weight"] <= 1
+    return [M.relmse(x, ref["image"]) - noise for x in (N, d["image"], b["image"])], b
+
+
+@pytest.mark.parametrize("name, spp_half, bounds", [
+    # relMSE (reference noise subtracted) noisy, denoised, blended; seeds 0-3 at 64x64 against
+    # a 1024-spp reference: plates (path 2 x 32 spp, OIDN blurs the plates' edges):
+    # 4.8/14.0/4.2, 8.3/13.4/7.1, 8.0/16.4/7.2, 4.7/13.2/4.0 e-4; cornell-box (2 x 8 spp):
+    # 133/26.2/25.4, 114/22.3/21.9, 107/23.2/20.7, 123/26.6/29.4 e-4
+    ("plates", 32, {"noisy": 1.0, "denoised": 0.5}),
+    ("cornell-box", 8, {"noisy": 0.3, "denoised": 1.15}),
+])
+def test_the_blend_is_never_much_worse_than_noisy_or_denoised(name, spp_half, bounds):
+    scene = load_scene(name)
+    res = (64, 64)
+    ref = REF.reference_image(scene, 512, res, cache=False)
+    noise = M.reference_noise(ref["image"], ref["variance"])
+    (noisy, denoised, mixed), b = _halves_blend(scene, res, spp_half, 0, ref, noise)
+    assert mixed < bounds["noisy"] * noisy and mixed < bounds["denoised"] * denoised, \
+        (noisy, denoised, mixed)
+    assert abs(M.brightness_ratio(b["image"], ref["image"]) - 1) < 0.02

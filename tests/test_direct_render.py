@@ -235,3 +235,87 @@ def test_every_emitter_type_in_render_mode(kind):
     p = _path(model, (32, 32), 1024)
     ratio = h.mean() / p.mean()
     assert np.isfinite(h).all() and abs(ratio - 1) < 0.015, ratio
+
+
+def test_emitter_samples_stay_unbiased_and_lower_the_noise():
+    """``emitter_samples=k``: k shadow rays per hit, MIS with the sample counts (Veach's
+    multi-sample power heuristic).  On the glossy plate (both a diffuse and a traced glossy lobe
+    take emitter samples), with and without a gather, the mean is the one of k = 1 (the same
+    estimator's expectation) and the noise, measured against the hybrid's own 1024-spp image
+    (k 1), drops a little (most of this image's noise is the traced highlight's and the edges').
+    Measured (20 voxels, 32x32, 16 spp): mean / own 1.0023 (k 1), 1.0018 (k 4), 1.0044 (k 1,
+    gather 2), 1.0013 (k 3, gather 2); noise relMSE 2.43e-4 (k 1) against 1.88e-4 (k 4).  (The
+    double count of a wrong MIS weight shows as +21% on the Cornell box.)"""
+    from mitsuba_discrad.solution.binding import substitute
+
+    model = load_scene(_glossy_scene())
+    r, sol = _solution(model, 20)
+    scene = substitute(model, sol)
+
+    def render(k, gather, spp, seed):
+        integ = {"type": "discrad", "direct": "render", "emitter_samples": k, "gather": gather,
+                 "gather_min_distance": 0.0}
+        sensor = make_sensor(model.mi_scene, (32, 32), spp, seed)
+        return render_image(scene, integ, sensor, spp, seed)[0]
+
+    own = {g: render(1, g, 1024, 9) for g in (0, 2)}
+    out = {}
+    for k, g in ((1, 0), (4, 0), (1, 2), (3, 2)):
+        img = render(k, g, 16, 1)
+        out[(k, g)] = (float(img.mean() / own[g].mean()), relmse(img, own[g]))
+    for key, (ratio, _) in out.items():
+        assert abs(ratio - 1) < 0.01, (key, out)
+    assert out[(4, 0)][1] < 0.9 * out[(1, 0)][1], out
+
+
+def test_emitter_samples_are_checked(tmp_path):
+    import mitsuba as mi
+
+    for bad in (0, 17):
+        with pytest.raises((ValueError, RuntimeError), match="emitter_samples"):
+            mi.load_dict({"type": "discrad", "direct": "render", "emitter_samples": bad})
+
+
+def test_sphere_lights_stay_analytic():
+    """An emitting sphere keeps its own shape in the substituted scene (Mitsuba samples it by
+    the solid angle of its visible cap; a display mesh only by area), carrying the solution's
+    area-mean radiance as constant texture attributes; the hybrid's direct light is then as
+    noisy as path's.  Measured (a wall 0.25 m from a 2 cm sphere light beside a diffuse
+    ball, 16 voxels, 32x32, 16 spp, against each one's own 1024 spp): noise relMSE hybrid
+    1.87e-3, path 2.23e-3 (with tessellated lights the hybrid's direct light was 4x path's
+    noise on ``benchmarks/glossy_plates.py``)."""
+    import mitsuba as mi
+
+    from mitsuba_discrad.solution.binding import substitute
+    from mitsuba_discrad.solution.format import ATTR_LIN
+
+    T = mi.ScalarTransform4f
+    d = {"type": "scene",
+         "wall": {"type": "rectangle", "bsdf": {"type": "diffuse"}},
+         "ball": {"type": "sphere", "center": [0.4, 0.3, 0.3], "radius": 0.2,
+                  "bsdf": {"type": "diffuse"}},
+         "lamp": {"type": "sphere", "center": [-0.2, 0, 0.25], "radius": 0.02,
+                  "emitter": {"type": "area", "radiance": {"type": "rgb", "value": 500.0}}},
+         "sensor": {"type": "perspective", "fov": 60, "to_world": T().look_at(
+             origin=[0, -0.6, 1.6], target=[0, 0, 0], up=[0, 1, 0]),
+             "film": {"type": "hdrfilm", "width": 32, "height": 32}}}
+    model = load_scene(d)
+    r, sol = _solution(model, 16)
+    scene = substitute(model, sol)
+    lamp = [sh for sh in scene.shapes() if sh.id() == "lamp"][0]
+    assert lamp.class_name() == "Sphere" and lamp.has_attribute(ATTR_LIN)
+    ball = [sh for sh in scene.shapes() if sh.id() == "ball"][0]
+    assert ball.is_mesh()  # a diffuse sphere takes its display mesh (radiance per vertex)
+    want = sol.mesh_by_id()["lamp"].Lin.mean(0)
+    si = scene.ray_intersect(mi.Ray3f(mi.Point3f(-0.2, 0, 1.0), mi.Vector3f(0, 0, -1)))
+    got = np.array(lamp.eval_attribute_3(ATTR_LIN, si)).ravel()
+    assert np.allclose(got, want, rtol=0.2, atol=1e-6), (got, want)
+
+    def noise(sc, integ):
+        imgs = [render_image(sc, integ, make_sensor(model.mi_scene, (32, 32), spp, seed), spp,
+                             seed)[0] for spp, seed in ((16, 1), (1024, 2))]
+        return relmse(imgs[0], imgs[1])
+
+    hyb = noise(scene, {"type": "discrad", "direct": "render"})
+    path = noise(model.mi_scene, {"type": "path", "max_depth": -1})
+    assert hyb < 1.3 * path, (hyb, path)

@@ -120,3 +120,60 @@ def test_export_ply_and_gltf(solved, tmp_path):
     export(out, tmp_path / "c.glb", "gltf")
     scene = trimesh.load(tmp_path / "c.glb")
     assert sum(len(g.vertices) for g in scene.geometry.values()) == info["vertices"]
+
+
+def test_display_keeps_each_sides_mean():
+    """:mod:`..display.conserve`: on the room (a thin two-sided lampshade whose inside is bright
+    at the bulb and dark at its openings), each shape's side shows its elements' area mean of
+    ``Lin``, ``Lin_ind`` and (non-emitters) ``L`` to 1e-9 (before: the shade's inside +8.5% to
+    +11% at the default solve, which the final gather turned into a room 2.2% too bright), and
+    ``Lin_spec <= Lin_ind <= Lin`` still holds at every vertex (the room has no specular
+    surface: ``Lin_spec``, which the correction leaves as it is, is zero)."""
+    from mitsuba_discrad.display.conserve import MAX_SCALE, vertex_weights
+
+    r = solve_scene("room", Params(resolution=32, sphere_radius=4, direct_samples=16))
+    meshes = display_meshes(r, MeshParams())
+    els = r.elements
+    checked = 0
+    for si, m in enumerate(meshes):
+        assert r.scene.shapes[si].id == m.id
+        w = vertex_weights(m.V, m.F)
+        assert abs(w.sum() / r.scene.shapes[si].area - 1) < 1e-9
+        for side, names in ((0, ("Lin", "Lin_ind")), (1, ("Lin_back", "Lin_ind_back"))):
+            sel = (els.shape == si) & (els.side == side)
+            if not sel.any() or getattr(m, names[0]) is None:
+                continue
+            for name, src in zip(names, (r.Lin, r.Lin_ind), strict=True):
+                shown = (w[:, None] * getattr(m, name)).sum(0) / w.sum()
+                want = (src[sel] * els.area[sel, None]).sum(0) / els.area[sel].sum()
+                lit = want > 1e-6 * max(float(r.Lin.max()), 1e-30)
+                ratio = shown[lit] / want[lit]
+                clipped = np.isclose(ratio, MAX_SCALE) | np.isclose(ratio, 1 / MAX_SCALE)
+                assert np.all(clipped | (np.abs(ratio - 1) < 1e-9)), (m.id, name, ratio)
+                checked += 1
+        assert np.all(m.Lin_ind <= m.Lin + 1e-12) and np.all(m.Lin_spec <= m.Lin_ind + 1e-12)
+    assert checked >= 14
+
+
+def test_room_gather_agrees_with_the_solution():
+    """The final gather looks the radiosity up where its rays land, the inside of the room's
+    lampshade among them: with the displayed means kept (:mod:`..display.conserve`) it gives
+    the brightness of the solution's own incident light (``gather 0``).  Measured (resolution 64,
+    R 4, 48x48, 256 spp, seed 3; 1024 spp, seed 5): gather 1 / gather 0 = 1.011, 1.011; without
+    the correction 1.030, 1.029 (at the default solve, 128x128, 1024 spp against an 8192-spp
+    path reference: 1.0036 / 1.0010 with it, 1.0236 / 1.0023 without)."""
+    import mitsuba_discrad  # noqa: F401
+    from mitsuba_discrad import load_scene
+    from mitsuba_discrad.render.images import make_sensor, render_image
+    from mitsuba_discrad.solution.binding import substitute
+
+    model = load_scene("room")
+    r = solve_scene(model, Params(resolution=64, sphere_radius=4))
+    sol = solution.Solution.from_result(r, display_meshes(r, MeshParams()), MeshParams())
+    scene = substitute(model, sol)
+    mean = {}
+    for g in (0, 1):
+        integ = {"type": "discrad", "direct": "render", "gather": g, "gather_min_distance": 0.0}
+        sensor = make_sensor(model.mi_scene, (48, 48), 256, 3)
+        mean[g] = float(np.asarray(render_image(scene, integ, sensor, 256, 3)[0]).mean())
+    assert abs(mean[1] / mean[0] - 1) < 0.02, mean

@@ -330,11 +330,10 @@ def test_mirror_sphere_shows_reflections(specular):
     Mask: pixels where the preview is exactly 0 (the two spheres: every diffuse surface has some
     incident light) in the left half of the image (the mirror sphere, x = 0.39, is on the left;
     the glass sphere on the right), eroded by one pixel.  Measured at 64x64 (hybrid 64 spp, path
-    1024 spp): median ratio hybrid / path 0.80, clipped (<= 1) mean ratio 0.76; no pixel is black
-    in the hybrid where the path tracer sees light.  The hybrid is darker there because what the
-    mirror reflects (floor and walls around the spheres) lacks the light that the spheres
-    themselves send to it (the radiosity treats them as black: the documented missing
-    specular-to-diffuse transport); on the diffuse surfaces seen directly the ratio is 0.91.
+    1024 spp): median ratio hybrid / path 1.10, clipped (<= 1) mean ratio 1.01 (the whole image
+    1.002); no pixel is black in the hybrid where the path tracer sees light.  Before the
+    specular links and caustic photons (issue 15) the spheres were black to the radiosity and
+    what the mirror reflects lacked their light: 0.80 and 0.76.
     """
     model, sol = specular
     n = 64
@@ -353,9 +352,9 @@ def test_mirror_sphere_shows_reflections(specular):
     assert hh.mean() > 0.02 and (hh > 0).mean() > 0.8
     assert not ((hh == 0) & (pp > 0.05)).any()
     ratio = np.median(hh) / np.median(pp)
-    assert 0.6 < ratio < 1.1, ratio
+    assert 0.85 < ratio < 1.2, ratio
     clipped = np.minimum(hh, 1).mean() / np.minimum(pp, 1).mean()
-    assert 0.6 < clipped < 1.1, clipped
+    assert 0.92 < clipped < 1.08, clipped
 
 
 # --------------------------------------------------------------------------------------------

@@ -84,14 +84,18 @@ def render(ctx, scene, sol_dir, integrator, spp, res, facets, max_depth, direct,
     t0 = time.perf_counter()
     model = load_scene(scene, **parse_defines(defines))
     load = time.perf_counter() - t0
+    if denoise is None:  # auto: the hybrid's still, where the film is an image worth it
+        sensors = model.mi_scene.sensors()
+        size = R.parse_res(res) or (tuple(sensors[0].film().size()) if sensors else (0, 0))
+        denoise = hybrid and min(size) >= MIN_DENOISE_SIZE and denoiser_available()
+    # a denoised still is rendered as two halves: the denoised image is blended with the
+    # noisy one where the halves' difference says the denoiser is the worse (render/denoise.py)
     r = R.render_solution(model, sol_dir, integrator, spp, R.parse_res(res), facets, seed,
                           max_depth, direct if hybrid else None, gather if hybrid else None,
                           time_budget=None if time_budget is None else time_budget - load,
                           extra_cost=_denoise_cost if denoise is not False and hybrid
-                          and denoiser_available() else None)
+                          and denoiser_available() else None, halves=bool(denoise))
     spp = r["spp"]
-    if denoise is None:  # auto: the hybrid's still, where the film is an image worth it
-        denoise = hybrid and min(r["resolution"]) >= MIN_DENOISE_SIZE and denoiser_available()
     # every second of the command: the scene, the solution bound to it (loaded, substituted),
     # probes, the render, AOVs + denoiser, the files; total, command wall and start-up
     seconds = {"load": load, "bind": r["seconds"]["load"], "render": r["seconds"]["render"]}
@@ -101,7 +105,7 @@ def render(ctx, scene, sol_dir, integrator, spp, res, facets, max_depth, direct,
         from ..render.denoise import denoise_still
 
         sensor = R.make_sensor(model.mi_scene, R.parse_res(res), spp, seed)
-        d = denoise_still(r["scene"], sensor, r["image"], spp, seed)
+        d = denoise_still(r["scene"], sensor, r["image"], spp, seed, halves=r.get("halves"))
         r["image"] = d["image"]
         seconds.update(d["seconds"])
     t_write = time.perf_counter()
@@ -127,13 +131,13 @@ def render(ctx, scene, sol_dir, integrator, spp, res, facets, max_depth, direct,
 
 def _denoise_cost(scene, sensor_at) -> tuple:
     """``--time --denoise``: (AOV seconds per spp, denoiser seconds) from a timed probe."""
-    from ..render.denoise import aov_images, denoise
+    from ..render.denoise import aov_images, blend, denoise
     from ..render.images import PROBE_SPP
 
     aov_images(scene, sensor_at(1, 1), 1, 1)  # compiles
     albedo, normal, t_aov = aov_images(scene, sensor_at(PROBE_SPP, 2), PROBE_SPP, 2)
     t0 = time.perf_counter()
-    denoise(albedo, albedo, normal)
+    blend(((albedo, 1), (normal, 1)), denoise(albedo, albedo, normal))
     return t_aov / PROBE_SPP, time.perf_counter() - t0
 
 

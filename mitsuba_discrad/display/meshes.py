@@ -9,7 +9,9 @@ For every shape that takes part in the light transport, the seed's display stage
    the scene's vertices and triangles (needed to attach a solution to a scene loaded from XML;
    vertices are then not split at creases);
 3. give each vertex the radiance of the elements around it (:func:`.transfer.vertex_radiance`,
-   restricted to the same shape/side/orientation by default, the seed's plain average optionally).
+   restricted to the same shape/side/orientation by default, the seed's plain average optionally);
+4. rescale each shape's side to its elements' mean (:mod:`.conserve`: the kernel is one-sided
+   at rims, where the displayed field would otherwise gain light).
 
 Texture coordinates and shading normals (where the shape has them) are interpolated at the
 display mesh's corners from the scene's faces, vertices split at texture seams
@@ -44,6 +46,8 @@ from .caustic_map import (
     caustic_map,
     refine_caustic,
 )
+from .conserve import conserve_means
+from .mesh_kernels import normals_areas
 from .point_radiance import DEFAULT_MIN_COS, DEFAULT_RADIUS, ElementIndex
 
 MESH_MODES = ("adaptive", "uniform", "original")
@@ -113,7 +117,7 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
     # scenes lit at any scale): s_abs = s / (mean reflected radiance * voxel size)
     refl = result.L - els.E
     scale = float(np.average(refl.mean(1), weights=els.area)) or 1.0
-    out = []
+    out, pairs = [], []
     for si, shape in enumerate(result.scene.shapes):
         if shape.material == "none":
             continue
@@ -161,8 +165,10 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
                                back[:, 3:6] if back is not None else None, uv, normals,
                                vals[:, 6:9], back[:, 6:9] if back is not None else None,
                                vals[:, 9:12], back[:, 9:12] if back is not None else None))
+        pairs.append((out[-1], si))
         if progress:
             progress(shape.id)
+    conserve_means(pairs, result)
     return out
 
 
@@ -298,7 +304,7 @@ def crease_split(V, F, shape_index, index, values, mode="restricted", two_sided=
                                          V=V, F=F)
                 if two_sided else None)
         return V, F, vals, back
-    N, A, _ = transfer.face_geometry(V, F)
+    N, A = _normals_areas(V, F)
     cls_v, CN, vals, inv = transfer.corner_classes(
         index, V, F, N, A, shape_index, values, 0, mode, radius,
         transfer.DEFAULT_CREASE_ANGLE, DEFAULT_MIN_COS)
@@ -308,3 +314,9 @@ def crease_split(V, F, shape_index, index, values, mode="restricted", two_sided=
                                             radius, DEFAULT_MIN_COS))
         back = back.reshape(len(cls_v), -1)
     return V[cls_v], inv.reshape(-1, 3), vals, back
+
+
+def _normals_areas(V, F):
+    """Unit normals (m, 3) and areas (m,) of triangles ``V[F]``: :func:`.transfer.face_geometry`
+    without its corner angles (three ``arccos`` per face, not needed here), compiled."""
+    return normals_areas(np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64))

@@ -19,6 +19,19 @@ uses every core (its own thread pool; the default ``numThreads``).
 spp, the AOVs, OIDN; every part timed.  :func:`denoise_still` denoises a still that has been
 rendered already (the hybrid's, by ``discrad render --denoise``) with the AOVs of the scene it
 was rendered from.
+
+A denoiser can be worse than the noise it removes (OIDN blurs the edges and highlights of an
+image whose noise is already low).  Given the still as two independent halves ``A`` and ``B``
+(``n_A + n_B = spp`` samples, other seeds: ``render_solution(..., halves=True)`` in
+:mod:`.images`; the noisy image ``N = (n_A A + n_B B) / spp``),
+:func:`blend` keeps per pixel the better mix ``w D + (1 - w) N`` of the denoised ``D`` and ``N``.
+With ``N = I + n`` (truth ``I``, noise of variance ``sigma^2``) and the denoiser's weight on a
+pixel's own noise small, the mean squared error of the mix is least at
+``w = E[(N - I)(N - D)] / E[(N - D)^2] = sigma^2 / E[(N - D)^2]``; ``sigma^2`` is estimated
+from the halves, ``(A - B)^2 n_A n_B / spp^2`` (unbiased), and both expectations by means over
+a window of ``(2 r + 1)^2`` pixels (:data:`BLEND_RADIUS`), ``w`` clipped to [0, 1] and
+smoothed over the same window.  Where OIDN only removes noise, ``(N - D)^2`` is about
+``sigma^2`` and ``w`` about 1; where it blurs, ``(N - D)^2`` holds the blur too and ``w`` drops.
 """
 
 from __future__ import annotations
@@ -31,6 +44,14 @@ from ..errors import DiscradError
 
 #: Mitsuba's ``aov`` integrator with the two feature images OIDN takes
 AOV_INTEGRATOR = {"type": "aov", "aovs": "albedo:albedo,nn:sh_normal"}
+#: Half-width ``r`` of the window of :func:`blend` (pixels; the window is ``2 r + 1`` wide), by
+#: measurement (the hybrid with discrad render's defaults, two 32-spp halves, 2 seed pairs,
+#: relMSE against the bundled scenes' references; denoised only -> blended, r = 5): plates
+#: 5.3e-4, 5.5e-4 -> 2.9e-4, 3.2e-4 (noisy 3.6e-4, 4.2e-4); plates-perpendicular 4.1e-4 ->
+#: 2.3e-4, 2.8e-4; cornell-box 3.8e-4, 4.3e-4 -> 3.4e-4, 3.8e-4; textured-room 4.2e-4, 4.5e-4
+#: -> 3.8e-4, 3.9e-4; room 3.5e-3, 3.4e-3 -> 3.7e-3, 3.9e-3 (noisy 4.5e-2).  r = 3: room 4.1e-3,
+#: 4.3e-3; r = 2 without smoothing w: room 5.3e-3.
+BLEND_RADIUS = 5
 #: what to install when ``pyoidn`` is missing
 INSTALL_HINT = "pip install pyoidn (or the project's extra: pip install 'mitsuba-discrad[denoise]')"
 
@@ -132,16 +153,67 @@ def denoise(color, albedo=None, normal=None, *, clean_aux: bool = False,
     return np.asarray(out, dtype=np.float32)
 
 
-def denoise_still(mi_scene, sensor, color, spp: int, seed: int = 0, **kw) -> dict:
+def _window_mean(x: np.ndarray, r: int) -> np.ndarray:
+    """The mean of ``x`` (h, w) over a ``(2 r + 1)^2`` window (clamped at the borders)."""
+    from scipy.ndimage import uniform_filter
+
+    return uniform_filter(x, size=2 * int(r) + 1, mode="nearest")
+
+
+def blend(halves, D: np.ndarray, r: int = BLEND_RADIUS) -> tuple:
+    """Per pixel the mix ``w D + (1 - w) N`` of the denoised ``D`` and the noisy ``N`` that
+    minimises the estimated squared error (the module's docstring).
+
+    Parameters
+    ----------
+    halves : ((A, n_A), (B, n_B))
+        The still's two independent halves, (h, w, 3) images of ``n_A`` and ``n_B`` samples.
+    D : (h, w, 3) array
+        The denoised ``N = (n_A A + n_B B) / (n_A + n_B)``.
+    r : int
+        The window's half-width (pixels).
+
+    Returns
+    -------
+    image : (h, w, 3) float32
+        The mix.
+    w : (h, w) float32
+        The weight of ``D`` per pixel, in [0, 1].
+    """
+    (A, nA), (B, nB) = halves
+    A, B = (np.nan_to_num(np.asarray(x, np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+            for x in (A, B))
+    n = float(nA + nB)
+    N = (nA * A + nB * B) / n
+    sigma2 = ((A - B) ** 2).mean(axis=2) * (nA * nB / n**2)  # E: the variance of N
+    d2 = ((np.asarray(D, np.float64) - N) ** 2).mean(axis=2)
+    den = _window_mean(d2, r)
+    w = np.where(den > 0, _window_mean(sigma2, r) / np.where(den > 0, den, 1.0), 1.0)
+    w = np.clip(_window_mean(np.clip(w, 0.0, 1.0), r), 0.0, 1.0)
+    img = w[..., None] * D + (1.0 - w[..., None]) * N
+    return np.nan_to_num(img).astype(np.float32), w.astype(np.float32)
+
+
+def denoise_still(mi_scene, sensor, color, spp: int, seed: int = 0, halves=None, **kw) -> dict:
     """Denoise a still rendered from ``mi_scene`` by ``sensor`` at ``spp`` and ``seed``: its
     AOVs (:func:`aov_images`), then :func:`denoise` (``kw``: its options).
 
-    Returns ``{"image", "seconds": {"aovs", "denoise"}}``.
+    ``halves`` (``((A, n_A), (B, n_B))``, the still rendered as two independent halves, of
+    which ``color`` is the mean): the denoised image is :func:`blend`-ed with the noisy one,
+    and ``seconds["denoise"]`` includes the blend.
+
+    Returns ``{"image", "seconds": {"aovs", "denoise"}}``, with halves also ``"weight"``: the
+    mean weight of the denoised image in the blend.
     """
     albedo, normal, t_aov = aov_images(mi_scene, sensor, spp, seed)
     t0 = time.perf_counter()
     img = denoise(color, albedo, normal, **kw)
-    return {"image": img, "seconds": {"aovs": t_aov, "denoise": time.perf_counter() - t0}}
+    out = {}
+    if halves is not None:
+        img, w = blend(halves, img)
+        out["weight"] = float(w.mean())
+    out.update(image=img, seconds={"aovs": t_aov, "denoise": time.perf_counter() - t0})
+    return out
 
 
 def denoised_path(mi_scene, res, spp: int, seed: int = 0, max_depth: int = -1, **kw) -> dict:

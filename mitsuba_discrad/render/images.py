@@ -269,7 +269,7 @@ def render_solution(scene_model, solution, kind: str = "discrad", spp: int = 16,
                     direct: str | None = None, gather: int | None = None,
                     gather_min_distance: float | None = None,
                     gather_glossy: str | None = None, time_budget: float | None = None,
-                    extra_cost=None) -> dict:
+                    extra_cost=None, halves: bool = False) -> dict:
     """Render a solved scene: substitute the solution's meshes, then render.
 
     ``solution`` is a :class:`~mitsuba_discrad.solution.format.Solution` (in memory: nothing is
@@ -281,6 +281,11 @@ def render_solution(scene_model, solution, kind: str = "discrad", spp: int = 16,
     rule off); ``gather_glossy``: see :data:`GATHER_GLOSSY`.  ``time_budget`` (seconds, from
     the call to the image): ``spp`` is ignored and chosen by :func:`fit_budget` (``extra_cost``:
     its callable for what follows the render, e.g. denoising); the result then has ``budget``.
+    ``halves`` (and ``spp >= 2``): the ``spp`` are rendered as two independent halves (seeds
+    ``seed`` and ``seed + HALF_SEED_OFFSET``, :func:`split_spp`
+    samples, or the counts the scene's sampler rounds them to, which ``halves`` records),
+    ``image`` is their sample-weighted mean and ``halves`` holds ``((A, n_A), (B, n_B))`` (for
+    :func:`~mitsuba_discrad.render.denoise.blend`); the render's seconds are both renders'.
 
     Raises
     ------
@@ -310,13 +315,58 @@ def render_solution(scene_model, solution, kind: str = "discrad", spp: int = 16,
                             time_budget - load, extra_cost)
         spp = budget["spp"]
     sensor = make_sensor(scene_model.mi_scene, res, spp, seed)
-    img, secs = render_image(scene, integ, sensor, spp, seed)
+    parts = _render_halves(scene, integ, scene_model.mi_scene, res, spp, seed) if halves \
+        else None
+    if parts is None:
+        img, secs = render_image(scene, integ, sensor, spp, seed)
+    else:
+        img, secs = parts["image"], parts["seconds"]
     out = {"image": img, "seconds": {"load": load, "render": secs}, "spp": spp,
            "resolution": [img.shape[1], img.shape[0]], "scene": scene}
+    if parts is not None:
+        out["halves"] = parts["halves"]
     if budget is not None:
         out["budget"] = budget
         out["seconds"]["probe"] = budget["probe_seconds"]
     return out
+
+
+#: The second half's seed is the still's seed plus this (the halves: independent samples)
+HALF_SEED_OFFSET = 1000003
+
+
+def split_spp(spp: int) -> tuple:
+    """The samples of the two halves of a ``spp`` still, ``(ceil(spp / 2), floor(spp / 2))``;
+    None below 2 spp (no halves)."""
+    spp = int(spp)
+    return None if spp < 2 else ((spp + 1) // 2, spp // 2)
+
+
+def _render_halves(scene, integ: dict, src_scene, res, spp: int, seed: int):
+    """``spp`` as two independent renders: ``{"image", "halves", "seconds"}``, None below 2."""
+    n = split_spp(spp)
+    if n is None:
+        return None
+    import mitsuba as mi
+
+    parts, secs = [], 0.0
+    for k, s in zip(n, (seed, (seed + HALF_SEED_OFFSET) % 2**32), strict=True):
+        # a stratified or multi-jitter sampler rounds the half's count up (36 for 32: the
+        # halves then take more samples than the still's spp) and warns: the count it takes
+        # is the half's, without the warning
+        level = mi.logger().log_level()
+        mi.logger().set_log_level(mi.LogLevel.Error)
+        try:
+            sensor = make_sensor(src_scene, res, k, s)
+        finally:
+            mi.logger().set_log_level(level)
+        k = int(sensor.sampler().sample_count()) or k
+        img, t = render_image(scene, integ, sensor, k, s)
+        parts.append((img, k))
+        secs += t
+    n = (parts[0][1], parts[1][1])
+    img = (n[0] * parts[0][0] + n[1] * parts[1][0]) / float(sum(n))
+    return {"image": img.astype(np.float32), "halves": tuple(parts), "seconds": secs}
 
 
 #: spp of the timed probe render of :func:`fit_budget` (after a 1-spp render that compiles)

@@ -190,6 +190,42 @@ def area_emitter(model, mesh):
                                                       "value": model.mean_Le().tolist()}})
 
 
+#: analytic emitting shapes kept as they are rather than replaced by their display mesh:
+#: Mitsuba samples a sphere light by the solid angle of the cap it shows the receiver, a mesh
+#: only by area (on the glossy plates of ``benchmarks/glossy_plates.py`` the tessellated lights
+#: made the hybrid's direct light 4x noisier than path's, and its render slower)
+KEEP_ANALYTIC = ("Sphere",)
+
+
+def keeps_analytic(model) -> bool:
+    """Whether :func:`substitute` keeps ``model``'s own analytic emitting shape."""
+    sh = model.mi_shape
+    return (sh.emitter() is not None and sh.class_name() in KEEP_ANALYTIC
+            and model.instance is None and model.render_bsdf in (None, sh.bsdf()))
+
+
+def analytic_emitter(model, mesh):
+    """``model``'s own (analytic) emitting shape carrying the display mesh's radiance
+    attributes (:func:`.format.radiance_attributes`) as constant textures: their area means
+    (vertex weights: a third of the adjacent triangles' areas).  The light a lamp's surface
+    reflects is small beside what it emits; its spatial variation is given up."""
+    import mitsuba as mi
+
+    sh = model.mi_shape
+    V, F = np.asarray(mesh.V, float), np.asarray(mesh.F, np.int64)
+    area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]),
+                                axis=1)
+    w = np.bincount(F.ravel(), np.repeat(area / 3.0, 3), minlength=len(V))
+    for name, values in radiance_attributes(mesh):
+        mean = (w[:, None] * np.asarray(values, float)).sum(0) / max(w.sum(), 1e-300)
+        if sh.has_attribute(name):
+            sh.remove_attribute(name)
+        texel = mi.Bitmap(np.asarray(mean, np.float32).reshape(1, 1, 3))
+        sh.add_texture_attribute(name, mi.load_dict({"type": "bitmap", "bitmap": texel,
+                                                     "raw": True, "filter_type": "nearest"}))
+    return sh
+
+
 def substitute(scene_model, solution) -> object:
     """A new Mitsuba scene: each solved shape replaced by its display mesh (BSDF and area
     emitter kept, a textured one with its texture), sensors, integrator-independent emitters
@@ -199,7 +235,8 @@ def substitute(scene_model, solution) -> object:
     the solution of ``scene_model`` (scene hash).  Shapes whose radiance is never read (purely
     specular ones: mirrors, glass; no emitter) keep their own geometry, so that an analytic
     sphere stays a sphere for the traced reflection and refraction rays instead of becoming a
-    flat-shaded polyhedron.
+    flat-shaded polyhedron; an emitting analytic sphere stays a sphere too (:func:`keeps_analytic`,
+    :func:`analytic_emitter`), so that its light is sampled by solid angle as path samples it.
     """
 
     sol = as_solution(solution, scene=scene_model)
@@ -209,6 +246,9 @@ def substitute(scene_model, solution) -> object:
         sh = model.mi_shape
         if model.id not in meshes or not (model.material in NEEDS_RADIANCE
                                           or sh.emitter() is not None):
+            continue
+        if keeps_analytic(model):
+            replace[model.id] = analytic_emitter(model, meshes[model.id])
             continue
         emitter = area_emitter(model, meshes[model.id]) if sh.emitter() is not None else None
         replace[model.id] = mesh_shape(meshes[model.id], model.render_bsdf or sh.bsdf(), emitter)
