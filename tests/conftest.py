@@ -34,8 +34,11 @@ SLOW = {
     "test_bundled_scenes.py::test_new_scene_like_path_low_res": 3.8,  # each of the five
     "test_denoise.py::test_denoising_lowers_the_error_of_a_noisy_path_image": 3.2,
     "test_denoise.py::test_render_denoise_writes_the_denoised_image": 2.3,
+    "test_denoise.py::test_the_blend_is_never_much_worse_than_noisy_or_denoised": 5.8,  # loaded
+    "test_gather_glossy.py::test_gather_sees_a_spot_on_rough_metal": 12.2,  # under load
     "test_gather.py::test_cornell_box_gather_brightness_like_path": 3.5,
     "test_walkthrough.py::test_plot_step_writes_the_chart_and_the_verdict": 3.5,  # matplotlib
+    "test_modes_report.py::test_tiny_ladder_real_values": 4.1,  # 15 s under load
 }
 
 

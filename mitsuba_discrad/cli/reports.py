@@ -291,6 +291,7 @@ def report(scenes, out_dir, preset, stability, only, plot_only, workers, schedul
     """Regenerate the reports: one comparison per SCENE (default: cornell-box), the stability
     suite, and the README.md index."""
     from ..compare import index as IX
+    from ..compare import modes as MD
     from ..compare import report as RP
     from ..compare import stability as ST
 
@@ -298,13 +299,14 @@ def report(scenes, out_dir, preset, stability, only, plot_only, workers, schedul
         raise UserError(f"--workers must be >= 0, got {workers}")
     # --only ITEM,... regenerates those items alone (and the scenes named, if any)
     scenes = list(scenes) or ([] if only else ["cornell-box"])
-    items = list(ST.FIGURES) + list(ST.ITEMS) if stability else []
+    known = list(ST.FIGURES) + list(MD.ITEMS) + list(ST.ITEMS)
+    items = known if stability else []
     if only:
         items = [x.strip() for x in only.split(",") if x.strip()]
-        bad = [x for x in items if x not in ST.ITEMS and x not in ST.FIGURES]
+        bad = [x for x in items if x not in known]
         if bad:
             raise UserError(f"--only: unknown item(s) {', '.join(bad)}; known: "
-                            f"{', '.join(list(ST.FIGURES) + list(ST.ITEMS))}")
+                            f"{', '.join(known)}")
     out = Path(out_dir)
     t0 = time.perf_counter()
     timings = {}
@@ -322,16 +324,17 @@ def report(scenes, out_dir, preset, stability, only, plot_only, workers, schedul
                 raise UserError(f"no {d / 'compare.json'}: run without --plot-only first")
             RP.plot_compare(d)
         for item in items:
-            d = out / ST.folder(item)
+            mod = MD if item in MD.ITEMS else ST  # the render-modes figures, or the suite's
+            d = out / mod.folder(item)
             if not plot_only:
                 prog.stage(f"stability: {item}", 1)
                 t = time.perf_counter()
-                ST.compute(item, d, preset)
+                mod.compute(item, d, preset)
                 timings[f"stability {item}"] = time.perf_counter() - t
                 prog.advance(1)
             if not (d / "data.json").is_file():
                 raise UserError(f"no {d / 'data.json'}: run without --plot-only first")
-            ST.plot(item, d)
+            mod.plot(item, d)
     total = time.perf_counter() - t0
     if not plot_only:
         IX.record_timings(out, preset, timings)

@@ -252,14 +252,18 @@ def _charts(folder: Path) -> list[str]:
 def item_sections(out: Path) -> list[str]:
     """The figures (``figure-*``) and the stability suite (``stability-*``): title, verdict,
     charts."""
+    from . import modes as MD
     from . import stability as ST
 
     lines = []
     for p in sorted(out.glob("figure-*/data.json")):
         data = json.loads(p.read_text())
         rel = p.parent.relative_to(out).as_posix()
-        lines += [f"## [{ST.TITLES[data['item']]}]({rel}/)", "",
-                  ST.entry(data["item"])[2](data), ""]
+        item = data["item"]
+        if item in MD.ITEMS:  # the render-modes figures (compare/modes.py)
+            lines += [f"## [{MD.title(item, data)}]({rel}/)", "", MD.verdict_modes(data), ""]
+        else:
+            lines += [f"## [{ST.TITLES[item]}]({rel}/)", "", ST.entry(item)[2](data), ""]
         lines += [f"![{data['item']}]({rel}/{png})" for png in _charts(p.parent)] + [""]
     items = sorted(out.glob("stability-*/data.json"))
     if items:

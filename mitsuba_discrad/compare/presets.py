@@ -98,4 +98,53 @@ PRESET_NOTES = [
     "Run the full preset with `discrad report --preset full -o reports-full/` (add `--scheduler "
     "tcp://HOST:8786` to spread the runs over a cluster: each run is one Dask task that writes "
     "its own EXR and JSON; output and cache directories must then be shared).", "",
+    "Render-mode figures (`figure-modes-<scene>/`, `discrad report --only modes-cornell-box`; "
+    "`MODE_LADDERS` in compare/presets.py): quick 128x128, full 256x256, reference 8192 spp; "
+    "path and path + OIDN 4-4096 spp; the hybrid radiosity g0 (solves r24-r96, 16-64 spp), "
+    "render g1 (r32-r96, 16-256 spp), render g4 (default-r128, 64-1024 spp, and r128 at 4096 "
+    "spp), each render scored as it is and denoised; one timing per run.", "",
 ]
+
+
+# --------------------------------------------------------------------------------------------
+# the render-mode ladders (issue 13): compare/modes.py's figures, one per scene
+
+#: the solves a mode ladder draws from: name -> solve parameters (``{}``: ``discrad solve``'s
+#: defaults, the scene's own default resolution)
+MODE_SOLVES = {
+    "r24": {"resolution": 24, "sphere_radius": 3.0},
+    "r32": {"resolution": 32, "sphere_radius": 4.0},
+    "r48": {"resolution": 48, "sphere_radius": 6.0},
+    "default": {},
+    "r96": {"resolution": 96, "sphere_radius": 8.0},
+    "r128": {"resolution": 128, "sphere_radius": 8.0},
+}
+#: the hybrid's modes: ``direct`` and ``gather`` of the integrator, the solves and spp of each
+#: rung (every solve x every spp); each render is scored as it is and denoised (OIDN with the
+#: albedo and normal AOVs), two points of two curves
+_MODES = [
+    {"direct": "radiosity", "gather": 0, "solves": ["r24", "r32", "r48", "default", "r96"],
+     "spp": [16, 64]},
+    {"direct": "render", "gather": 1, "solves": ["r32", "r48", "default", "r96"],
+     "spp": [16, 64, 256]},
+    {"direct": "render", "gather": 4, "solves": ["default", "r96", "r128"],
+     "spp": [64, 256, 1024]},
+    # the long end: as long as path's last rung
+    {"direct": "render", "gather": 4, "solves": ["r128"], "spp": [4096]},
+]
+#: per preset: image size, reference spp, the path (and path + OIDN: the same images
+#: denoised) spp ladder, the hybrid's modes; ``scenes``: one figure folder each
+MODE_LADDERS = {
+    "quick": {"res": (128, 128), "ref_spp": 8192, "path": [4, 16, 64, 256, 1024, 4096],
+              "solves": MODE_SOLVES, "modes": _MODES, "scenes": ["cornell-box", "room"]},
+    "full": {"res": (256, 256), "ref_spp": 8192, "path": [4, 16, 64, 256, 1024, 4096],
+             "solves": MODE_SOLVES, "modes": _MODES, "scenes": ["cornell-box", "room"]},
+    #: a 32 px ladder for tests (seconds)
+    "tiny": {"res": (32, 32), "ref_spp": 1024, "path": [4, 16, 64, 256],
+             "solves": {"r12": {"resolution": 12, "sphere_radius": 2.0},
+                        "r16": {"resolution": 16, "sphere_radius": 3.0}},
+             "modes": [{"direct": "radiosity", "gather": 0, "solves": ["r12", "r16"],
+                        "spp": [4, 16]},
+                       {"direct": "render", "gather": 1, "solves": ["r16"], "spp": [4, 16]}],
+             "scenes": ["cornell-box"]},
+}
