@@ -15,6 +15,9 @@ ladders are those of :mod:`render_modes`, imported from it):
 * for each render configuration of :data:`CONFIGS` (the hybrid's ``direct``, ``gather``, spp,
   OIDN or not) on that solution: the warm render (+ AOVs + denoiser) seconds and its relMSE less
   the reference noise, blurred relMSE, brightness;
+* ``discrad render``'s own pipeline on each solution (the ``blend`` rows: the defaults as two
+  halves, OIDN, the per-pixel blend of :func:`~mitsuba_discrad.render.denoise.blend`), timed
+  whole;
 * path and path + OIDN at the same total wall time (solve + render), interpolated on their spp
   ladders (log-log): the ratios ``peer / hybrid`` (> 1: the hybrid wins).
 
@@ -39,6 +42,14 @@ import render_modes as rm  # noqa: E402
 from mitsuba_discrad import load_scene  # noqa: E402
 from mitsuba_discrad.display.meshes import MeshParams, display_meshes  # noqa: E402
 from mitsuba_discrad.files import write_json  # noqa: E402
+from mitsuba_discrad.render.denoise import denoise_still  # noqa: E402
+from mitsuba_discrad.render.images import (  # noqa: E402
+    DEFAULT_DIRECT,
+    DEFAULT_GATHER,
+    DEFAULT_SPP,
+    make_sensor,
+    render_solution,
+)
 from mitsuba_discrad.solution.binding import substitute  # noqa: E402
 from mitsuba_discrad.solution.format import Solution  # noqa: E402
 from mitsuba_discrad.solve.pipeline import Params, solve_scene  # noqa: E402
@@ -75,12 +86,40 @@ def run_scene(name: str, args) -> dict:
             rec.update(resolution=res, solve_seconds=solve_s, direct=direct, gather=gather,
                        spp=spp, denoise=dn)
             out["runs"].append(rec)
-            rm.log(f"  r{res} {direct} g{gather} {spp}spp dn={dn}: solve {solve_s:.2f}s "
+            _log(rec, res, direct, gather, spp, dn, solve_s, secs)
+        # discrad render's own pipeline: two halves, OIDN, the blend (render/denoise.py)
+        img, secs = cli_render(model, sol)
+        rec = dict(rm.metrics(img, ref, None), seconds=secs)
+        rec.update(rm.equal_time(rec, ladders, solve_s))
+        rec.update(resolution=res, solve_seconds=solve_s, direct=DEFAULT_DIRECT,
+                   gather=DEFAULT_GATHER, spp=DEFAULT_SPP, denoise="blend")
+        out["runs"].append(rec)
+        _log(rec, res, DEFAULT_DIRECT, DEFAULT_GATHER, DEFAULT_SPP, "blend", solve_s, secs)
+    return out
+
+
+def cli_render(model, sol):
+    """``discrad render``'s defaults in process, warm: the still as two halves, OIDN with the
+    AOVs, the blend; (image, seconds of all of it)."""
+    kw = dict(direct=DEFAULT_DIRECT, gather=DEFAULT_GATHER, halves=True)
+    render_solution(model, sol, "discrad", DEFAULT_SPP, rm.RES, seed=rm.SEED + 7, **kw)
+    t0 = time.perf_counter()
+    r = render_solution(model, sol, "discrad", DEFAULT_SPP, rm.RES, seed=rm.SEED, **kw)
+    sensor = make_sensor(model.mi_scene, rm.RES, DEFAULT_SPP, rm.SEED)
+    d = denoise_still(r["scene"], sensor, r["image"], DEFAULT_SPP, rm.SEED, halves=r["halves"])
+    return d["image"], time.perf_counter() - t0
+
+
+def _log(rec, res, direct, gather, spp, dn, solve_s, secs):
+    rm.log(f"  r{res} {direct} g{gather} {spp}spp dn={dn}: solve {solve_s:.2f}s "
                    f"render {secs:.2f}s relMSE {rec['relmse_vs_truth']:.2e} "
                    f"x path {rec['ratio_path_relmse_vs_truth']:.2f} "
                    f"x path+OIDN {rec['ratio_path-oidn_relmse_vs_truth']:.2f} "
                    f"blurred x path {rec['ratio_path_blurred_relmse']:.2f}")
-    return out
+
+
+def _dn(d) -> str:
+    return d if isinstance(d, str) else ("yes" if d else "no")
 
 
 def table(scenes: dict) -> str:
@@ -89,7 +128,7 @@ def table(scenes: dict) -> str:
     for name, s in scenes.items():
         for r in s["runs"]:
             rows.append(f"| {name} | {r['resolution']} | {r['direct']} | {r['gather']} | "
-                        f"{r['spp']} | {'yes' if r['denoise'] else 'no'} | "
+                        f"{r['spp']} | {_dn(r['denoise'])} | "
                         f"{r['solve_seconds']:.2f} | {r['seconds']:.2f} | "
                         f"{r['relmse_vs_truth']:.2e} | {r['brightness']:.3f} | "
                         f"{r['ratio_path_relmse_vs_truth']:.2f} | "

@@ -29,9 +29,12 @@ With ``N = I + n`` (truth ``I``, noise of variance ``sigma^2``) and the denoiser
 pixel's own noise small, the mean squared error of the mix is least at
 ``w = E[(N - I)(N - D)] / E[(N - D)^2] = sigma^2 / E[(N - D)^2]``; ``sigma^2`` is estimated
 from the halves, ``(A - B)^2 n_A n_B / spp^2`` (unbiased), and both expectations by means over
-a window of ``(2 r + 1)^2`` pixels (:data:`BLEND_RADIUS`), ``w`` clipped to [0, 1] and
-smoothed over the same window.  Where OIDN only removes noise, ``(N - D)^2`` is about
-``sigma^2`` and ``w`` about 1; where it blurs, ``(N - D)^2`` holds the blur too and ``w`` drops.
+a window of ``(2 r + 1)^2`` pixels, ``w`` clipped to [0, 1] and smoothed over the same window.
+Where OIDN only removes noise, ``(N - D)^2`` is about ``sigma^2`` and ``w`` about 1; where it
+blurs, ``(N - D)^2`` holds the blur too and ``w`` drops.  The estimate is itself noisy (a
+window holds few samples of heavy-tailed noise), so it is made at two scales,
+:data:`BLEND_RADIUS` and :data:`BLEND_WIDE_RADIUS`, and the larger weight kept: the denoised
+image is given up only where both the local and the wide window find it worse than the noise.
 """
 
 from __future__ import annotations
@@ -52,6 +55,16 @@ AOV_INTEGRATOR = {"type": "aov", "aovs": "albedo:albedo,nn:sh_normal"}
 #: -> 3.8e-4, 3.9e-4; room 3.5e-3, 3.4e-3 -> 3.7e-3, 3.9e-3 (noisy 4.5e-2).  r = 3: room 4.1e-3,
 #: 4.3e-3; r = 2 without smoothing w: room 5.3e-3.
 BLEND_RADIUS = 5
+#: the wide window's half-width (pixels): the weight is the larger of the two windows'.
+#: Measured (the hybrid with discrad render's defaults, 2 seed pairs, relMSE against 2^27-sample
+#: path references; OIDN alone / r = 5 alone / r = 20 alone / the larger weight of 5 and 20):
+#: room 256x256 3.6e-4 / 6.8-8.4e-4 / 3.9-4.1e-4 / 3.8-4.0e-4; cornell-box 256x256 1.57e-4 /
+#: 1.58-1.63e-4 / 1.87-2.33e-4 / 1.56e-4; plates 256x256 (OIDN blurs its edges; noisy
+#: 2.3-2.4e-4) 2.7-2.8e-4 / 1.54-1.56e-4 / 1.52-1.56e-4 / 1.52-1.56e-4; room 128x128 7.3-9.2e-4
+#: / 0.90-1.05e-3 / 7.4-9.3e-4 / 7.4-9.3e-4; cornell-box 128x128 3.4-3.6e-4 / 3.1e-4 /
+#: 3.4-3.5e-4 / 3.3-3.5e-4; plates 128x128 (noisy 3.5-4.1e-4) 5.2-5.5e-4 / 2.9-3.1e-4 /
+#: 2.9-3.2e-4 / 2.9-3.1e-4.
+BLEND_WIDE_RADIUS = 20
 #: what to install when ``pyoidn`` is missing
 INSTALL_HINT = "pip install pyoidn (or the project's extra: pip install 'mitsuba-discrad[denoise]')"
 
@@ -160,7 +173,8 @@ def _window_mean(x: np.ndarray, r: int) -> np.ndarray:
     return uniform_filter(x, size=2 * int(r) + 1, mode="nearest")
 
 
-def blend(halves, D: np.ndarray, r: int = BLEND_RADIUS) -> tuple:
+def blend(halves, D: np.ndarray, r: int = BLEND_RADIUS, r_wide: int | None = BLEND_WIDE_RADIUS
+          ) -> tuple:
     """Per pixel the mix ``w D + (1 - w) N`` of the denoised ``D`` and the noisy ``N`` that
     minimises the estimated squared error (the module's docstring).
 
@@ -170,8 +184,10 @@ def blend(halves, D: np.ndarray, r: int = BLEND_RADIUS) -> tuple:
         The still's two independent halves, (h, w, 3) images of ``n_A`` and ``n_B`` samples.
     D : (h, w, 3) array
         The denoised ``N = (n_A A + n_B B) / (n_A + n_B)``.
-    r : int
-        The window's half-width (pixels).
+    r, r_wide : int
+        The two windows' half-widths (pixels); the weight is the larger of the two (``r_wide``
+        None, or not above ``r`` once bounded by a sixth of the image's smaller side: ``r``'s
+        alone).
 
     Returns
     -------
@@ -187,9 +203,16 @@ def blend(halves, D: np.ndarray, r: int = BLEND_RADIUS) -> tuple:
     N = (nA * A + nB * B) / n
     sigma2 = ((A - B) ** 2).mean(axis=2) * (nA * nB / n**2)  # E: the variance of N
     d2 = ((np.asarray(D, np.float64) - N) ** 2).mean(axis=2)
-    den = _window_mean(d2, r)
-    w = np.where(den > 0, _window_mean(sigma2, r) / np.where(den > 0, den, 1.0), 1.0)
-    w = np.clip(_window_mean(np.clip(w, 0.0, 1.0), r), 0.0, 1.0)
+
+    def weight(r):
+        den = _window_mean(d2, r)
+        w = np.where(den > 0, _window_mean(sigma2, r) / np.where(den > 0, den, 1.0), 1.0)
+        return np.clip(_window_mean(np.clip(w, 0.0, 1.0), r), 0.0, 1.0)
+
+    # the wide window at most a sixth of the image's side (on a thumbnail it would be the
+    # whole image: one global weight)
+    wide = None if r_wide is None else min(int(r_wide), min(d2.shape) // 6)
+    w = weight(r) if wide is None or wide <= r else np.maximum(weight(r), weight(wide))
     img = w[..., None] * D + (1.0 - w[..., None]) * N
     return np.nan_to_num(img).astype(np.float32), w.astype(np.float32)
 
