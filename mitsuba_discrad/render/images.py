@@ -19,11 +19,13 @@ INTEGRATORS = {"discrad": "discrad", "preview": "discrad_preview", "path": "path
 #: rendered per pixel by emitter sampling + MIS, the radiosity giving the indirect light only.
 DIRECT_LIGHT = ("radiosity", "render")
 #: ``discrad render``'s defaults for the hybrid, chosen by measurement (benchmarks/defaults.py,
-#: results/defaults.json: direct light per pixel, one final-gather ray, 64 spp, denoised when
-#: pyoidn is installed, was the best of the modes against path + OIDN at equal time on the
-#: room and among the best on the Cornell box); the preview's spp
+#: 256x256, the default solve, against path + OIDN at equal time: direct light per pixel, four
+#: final-gather rays, 64 spp, denoised when pyoidn is installed; with the solve now 1.2 s,
+#: results/defaults.json: gather 4 gives 1.00x on the Cornell box and 1.98x on the room through
+#: discrad render's own pipeline, where gather 1 gave 0.70x and 1.78x,
+#: results/defaults-gather1.json); the preview's spp
 DEFAULT_DIRECT = "render"
-DEFAULT_GATHER = 1
+DEFAULT_GATHER = 4
 DEFAULT_SPP = 64
 PREVIEW_SPP = 16
 #: ``discrad flythrough``'s hybrid defaults (a walkthrough: many frames from one solve): the
