@@ -20,8 +20,9 @@ What it computes at 256x256 (the metrics, references and ladders are :mod:`rende
 * the reference: Mitsuba ``path``, 2^27 samples (2048 spp) by default, its own noise stated and
   subtracted;
 * the hybrid with the defaults a user gets (``discrad solve`` + ``discrad render``: ``Params()``,
-  ``MeshParams()``, ``direct=render``, ``gather=1``, 64 spp, denoised), and without the
-  denoiser, and ``direct=radiosity`` (the traced glossy lobe with no light sampling: the
+  ``MeshParams()``, ``render/images.py``'s ``DEFAULT_DIRECT``, ``DEFAULT_GATHER``,
+  ``DEFAULT_SPP``, denoised by OIDN), one gather ray with and without the denoiser, and
+  ``direct=radiosity`` (the traced glossy lobe with no light sampling: the
   fireflies of issue 12); solve + render wall time (warm);
 * path and path + OIDN on an spp ladder, at the hybrid's total wall time (log-log
   interpolation): ``ratio_* > 1``: the hybrid's relMSE is lower.
@@ -44,6 +45,7 @@ import render_modes as rm  # noqa: E402
 
 from mitsuba_discrad import load_scene  # noqa: E402
 from mitsuba_discrad.files import write_json  # noqa: E402
+from mitsuba_discrad.render.images import DEFAULT_DIRECT, DEFAULT_GATHER, DEFAULT_SPP  # noqa: E402
 from mitsuba_discrad.solution.binding import substitute  # noqa: E402
 
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "glossy_plates.json"
@@ -51,7 +53,8 @@ ALPHAS = (0.01, 0.03, 0.08, 0.2)
 RADII = (0.01, 0.03, 0.1, 0.3)
 COLOURS = ((1.0, 0.35, 0.3), (0.35, 1.0, 0.35), (0.35, 0.5, 1.0), (1.0, 0.9, 0.5))
 #: (direct, gather, spp, denoise): the defaults first
-CONFIGS = [("render", 1, 64, True), ("render", 1, 64, False), ("radiosity", 0, 64, False)]
+CONFIGS = [(DEFAULT_DIRECT, DEFAULT_GATHER, DEFAULT_SPP, True), ("render", 1, 64, True),
+           ("render", 1, 64, False), ("radiosity", 0, 64, False)]
 
 
 def _unit(v):
