@@ -208,14 +208,16 @@ def analytic_emitter(model, mesh):
     """``model``'s own (analytic) emitting shape carrying the display mesh's radiance
     attributes (:func:`.format.radiance_attributes`) as constant textures: their area means
     (vertex weights: a third of the adjacent triangles' areas).  The light a lamp's surface
-    reflects is small beside what it emits; its spatial variation is given up."""
+    reflects is small beside what it emits; its spatial variation is given up.
+
+    The attributes are set on the scene model's own shape object (the substituted scene shares
+    it): path renders of the model ignore them, and a later substitution replaces them."""
     import mitsuba as mi
 
+    from ..display.conserve import vertex_weights
+
     sh = model.mi_shape
-    V, F = np.asarray(mesh.V, float), np.asarray(mesh.F, np.int64)
-    area = 0.5 * np.linalg.norm(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]),
-                                axis=1)
-    w = np.bincount(F.ravel(), np.repeat(area / 3.0, 3), minlength=len(V))
+    w = vertex_weights(mesh.V, mesh.F)
     for name, values in radiance_attributes(mesh):
         mean = (w[:, None] * np.asarray(values, float)).sum(0) / max(w.sum(), 1e-300)
         if sh.has_attribute(name):
