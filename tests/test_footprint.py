@@ -1,9 +1,12 @@
 """Receiver footprint (transport/footprint.py): an averaging operator on the gathered light."""
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
+from scipy.spatial import cKDTree
 
 from mitsuba_discrad import DiscradError, load_scene
 from mitsuba_discrad.solve.pipeline import Params, solve_scene
@@ -39,6 +42,88 @@ def test_matrix_rows_and_support(cornell):
     assert np.mean(np.diff(F.tocsr().indptr)) > 8  # a disc of 2 voxels holds ~12 elements
     with pytest.raises(ValueError, match="radius"):
         footprint.footprint_matrix(els, 0.0)
+
+
+def _ref_footprint_matrix(els, radius):
+    """The scipy code the compiled kernels replaced (transport/footprint.py before them)."""
+    n = len(els)
+    R = float(radius) * els.grid.h
+    rows, cols, rad = [np.arange(n)], [np.arange(n)], [np.full(n, R)]
+    key = els.shape.astype(np.int64) * 2 + els.side
+    order = np.argsort(key, kind="stable")
+    bounds = np.flatnonzero(np.diff(key[order])) + 1
+    for idx in np.split(order, bounds):
+        if len(idx) < 2:
+            continue
+        Rs = min(R, footprint.SURFACE_FRACTION * np.sqrt(els.area[idx].sum() / np.pi))
+        pairs = cKDTree(els.p[idx]).query_pairs(Rs, output_type="ndarray")
+        if not len(pairs):
+            continue
+        i, j = idx[pairs[:, 0]], idx[pairs[:, 1]]
+        off = np.maximum(np.abs(np.einsum("ij,ij->i", els.p[j] - els.p[i], els.n[i])),
+                         np.abs(np.einsum("ij,ij->i", els.p[i] - els.p[j], els.n[j])))
+        ok = (np.einsum("ij,ij->i", els.n[i], els.n[j]) > footprint.MIN_COS) & \
+            (off <= footprint.PLANE_TOL * els.grid.h)
+        i, j = i[ok], j[ok]
+        rows += [i, j]
+        cols += [j, i]
+        rad += [np.full(len(i), Rs)] * 2
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    Rr = np.concatenate(rad)
+    d2 = np.sum((els.p[r] - els.p[c]) ** 2, axis=1) / (Rr * Rr)
+    w = els.area[c] * np.clip(1.0 - d2, 0.0, 1.0) ** 2
+    F = sp.csr_matrix((w, (r, c)), shape=(n, n))
+    s = np.asarray(F.sum(axis=1)).ravel()
+    return (sp.diags(1.0 / np.maximum(s, 1e-300)) @ F).tocsr()
+
+
+class _Points(SimpleNamespace):
+    def __len__(self):
+        return len(self.area)
+
+
+def _synthetic(seed):
+    """Elements on a few planes (shapes, sides): some dense, voxel-like (centroids on a
+    lattice, pairs exactly at the disc's rim), some sparse (few small elements over a large
+    extent: the kernels' binary-search path), with jittered normals."""
+    rng = np.random.default_rng(seed)
+    P, N, shp, sde, A = [], [], [], [], []
+    for s in range(6):
+        m = 400 if s % 2 else 60
+        ext = 8.0 if s % 2 else 200.0
+        p = np.zeros((m, 3))
+        ax = s % 3
+        uv = [a for a in range(3) if a != ax]
+        if s % 2:
+            p[:, uv] = (rng.integers(0, 16, (m, 2)) + 0.5) * 0.5
+        else:
+            p[:, uv] = rng.uniform(0, ext, (m, 2))
+        p[:, ax] = rng.normal(0, 0.05, m)
+        nrm = np.zeros((m, 3))
+        nrm[:, ax] = 1.0
+        nrm += rng.normal(0, 0.2 if s == 5 else 0.0, (m, 3))
+        nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+        P.append(p)
+        N.append(nrm)
+        shp.append(np.full(m, s // 2, np.int32))
+        sde.append(rng.integers(0, 2, m).astype(np.int8))
+        A.append(rng.uniform(0.05, 0.25, m) if s % 2 else rng.uniform(0.0, 0.01, m))
+    return _Points(p=np.concatenate(P), n=np.concatenate(N), shape=np.concatenate(shp),
+                   side=np.concatenate(sde), area=np.concatenate(A),
+                   grid=SimpleNamespace(h=0.5))
+
+
+@pytest.mark.parametrize("case", ["cornell", "synthetic"])
+def test_matrix_matches_the_scipy_code(cornell, case):
+    """The compiled footprint (grid neighbour search, CSR written directly) gives the scipy
+    code's ``F`` bit for bit: the same values, columns and column order (decreasing, as the
+    sparse product wrote them), at several radii."""
+    cases = [cornell[1].elements] if case == "cornell" else [_synthetic(k) for k in range(3)]
+    for els in cases:
+        for radius in (1.0, 2.0, 3.5, 40.0):
+            F0, F1 = _ref_footprint_matrix(els, radius), footprint.footprint_matrix(els, radius)
+            for a in ("indptr", "indices", "data"):
+                assert np.array_equal(getattr(F0, a), getattr(F1, a)), (radius, a)
 
 
 @pytest.mark.parametrize("solver", ["jacobi", "gauss-seidel"])

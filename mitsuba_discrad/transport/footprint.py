@@ -24,8 +24,12 @@ average across a corner, between the two sides of a wall, between a luminaire an
 behind it, or around a curved surface, whose orientations see different light).  Only the
 indirect part is widened: emission and the shot direct light (``D``) keep their own element.
 What it costs: the indirect light is blurred over ``R`` (a contact shadow of indirect light widens
-by about ``R``; the display's transfer kernel blurs by as much), and about 0.1 s at resolution 64
-(``F`` has ~10 non-zeros per row against ~120 for ``A``).
+by about ``R``; the display's transfer kernel blurs by as much), and ~0.02 s at resolution 64
+(``F`` has ~10 non-zeros per row against ~120 for ``A``): the pairs are found and weighted by
+compiled kernels (:mod:`.footprint_kernels`, a uniform grid in place of ``cKDTree``, the CSR
+written directly, ``F`` bit-identical to the scipy code's); on the Cornell box (27.5k elements)
+0.022 s where ``cKDTree`` and scipy's matrices took 0.070 s (best of 7, alternating, one
+process, 2 loaded cores).
 
 The default radius is 2 voxels.  Measured (``reports/subdivision/``, 160x160 at 64 spp against two
 1024-spp path references, finest display): relMSE on ``room`` 0.0108 without, 0.0100 with it,
@@ -46,10 +50,10 @@ from dataclasses import replace
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import cKDTree
 
 from ..voxels.voxelize import Elements
 from . import Transport
+from . import footprint_kernels as FK
 
 #: Normals of averaged elements must agree this well, and each centroid must lie this close to
 #: the other's tangent plane (voxel sizes).
@@ -80,36 +84,25 @@ def footprint_matrix(els: Elements, radius: float) -> sp.csr_matrix:
         raise ValueError(f"radius must be > 0, got {radius}")
     n = len(els)
     R = float(radius) * els.grid.h
-    rows, cols, rad = [np.arange(n)], [np.arange(n)], [np.full(n, R)]
+    if n == 0:
+        return sp.csr_matrix((0, 0))
     key = els.shape.astype(np.int64) * 2 + els.side
     order = np.argsort(key, kind="stable")
-    bounds = np.flatnonzero(np.diff(key[order])) + 1
-    for idx in np.split(order, bounds):
-        if len(idx) < 2:
-            continue
-        # the disc must stay small against its surface (a lampshade a few voxels tall would be
-        # averaged rim to rim): radius at most SURFACE_FRACTION of the radius of a disc of the
-        # surface's area
-        Rs = min(R, SURFACE_FRACTION * np.sqrt(els.area[idx].sum() / np.pi))
-        pairs = cKDTree(els.p[idx]).query_pairs(Rs, output_type="ndarray")
-        if not len(pairs):
-            continue
-        i, j = idx[pairs[:, 0]], idx[pairs[:, 1]]
-        # the same plane: a curved surface (the inside of a lampshade) keeps its own gathers
-        off = np.maximum(np.abs(np.einsum("ij,ij->i", els.p[j] - els.p[i], els.n[i])),
-                         np.abs(np.einsum("ij,ij->i", els.p[i] - els.p[j], els.n[j])))
-        ok = (np.einsum("ij,ij->i", els.n[i], els.n[j]) > MIN_COS) & (off <= PLANE_TOL * els.grid.h)
-        i, j = i[ok], j[ok]
-        rows += [i, j]
-        cols += [j, i]
-        rad += [np.full(len(i), Rs)] * 2
-    r, c = np.concatenate(rows), np.concatenate(cols)
-    Rr = np.concatenate(rad)
-    d2 = np.sum((els.p[r] - els.p[c]) ** 2, axis=1) / (Rr * Rr)
-    w = els.area[c] * np.clip(1.0 - d2, 0.0, 1.0) ** 2
-    F = sp.csr_matrix((w, (r, c)), shape=(n, n))
-    s = np.asarray(F.sum(axis=1)).ravel()
-    return (sp.diags(1.0 / np.maximum(s, 1e-300)) @ F).tocsr()
+    gstart = np.concatenate([[0], np.flatnonzero(np.diff(key[order])) + 1, [n]])
+    # the disc must stay small against its surface (a lampshade a few voxels tall would be
+    # averaged rim to rim): radius at most SURFACE_FRACTION of the radius of a disc of the
+    # surface's area
+    Rs = np.array([min(R, SURFACE_FRACTION * np.sqrt(els.area[idx].sum() / np.pi))
+                   for idx in np.split(order, gstart[1:-1])], float)
+    # the pairs within Rs of the same surface and plane (a curved surface, the inside of a
+    # lampshade, keeps its own gathers), their weights and the diagonal's, in CSR form
+    indptr, indices, w = FK.weights(
+        np.ascontiguousarray(els.p, float), np.ascontiguousarray(els.n, float),
+        np.ascontiguousarray(els.area, float), order, gstart, Rs, R, PLANE_TOL * els.grid.h,
+        MIN_COS)
+    s = np.add.reduceat(w, indptr[:-1])  # scipy's F.sum(axis=1), zeros included
+    ptr, idx, val = FK.normalise(indptr, indices, w, 1.0 / np.maximum(s, 1e-300))
+    return sp.csr_matrix((val, idx, ptr), shape=(n, n))
 
 
 def widen(T: Transport, els: Elements, radius: float) -> Transport:

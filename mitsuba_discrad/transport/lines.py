@@ -186,10 +186,11 @@ def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, spacing: float =
     zero3 = np.zeros(3)
     hits, lines, samples, blocked = [], 0, 0, 0
     threads = threads or min(os.cpu_count() or 1, 8)
+    bounds = _row_ranges(els.area, threads)
 
     def one(d):
         e, _, _, dk, src, w, nl = S.direction(omega[d], float(dOmega[d]), max_skip)
-        return e, src, w, dk, nl, K.compact_hits(e, src, w)
+        return e, src, w, dk, nl, K.compact_hits(e, src, w, bounds)
 
     with ThreadPoolExecutor(max_workers=threads) as pool:
         for done, (recv, src, w, dk, nl, hit) in enumerate(pool.map(one, range(len(omega)))):
@@ -202,31 +203,38 @@ def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, spacing: float =
             if progress:
                 progress(done + 1)
         scale = np.where(covered > 0, 1.0 / np.maximum(covered, 1e-300), 0.0)
-        A = _assemble(hits, counts, scale, n, pool, threads)
+        A = _assemble(hits, counts, scale, n, pool, bounds)
     stats = {"lines": lines, "spacing": spacing, "samples": samples, "blocked": blocked,
              "nnz": int(A.nnz), "uncovered": int((covered == 0).sum())}
     return Transport(A, env_w * scale, "lines", 2 * len(omega), time.perf_counter() - t0, stats,
                      env_L=None if Le is None else env_L * scale[:, None])
 
 
+def _row_ranges(area: np.ndarray, threads: int) -> np.ndarray:
+    """Rows split into ``threads`` ranges of about equal area (int64 bounds, from 0 to ``n``): an
+    element meets lines in proportion to its area, so the ranges hold about as many hits."""
+    n = len(area)
+    c = np.cumsum(area)
+    cuts = np.searchsorted(c, np.linspace(0, c[-1] if n else 0.0, threads + 1)[1:-1])
+    return np.array([0, *sorted(set(int(x) for x in cuts) - {0, n}), n], np.int64)
+
+
 def _assemble(hits, counts: np.ndarray, scale: np.ndarray, n: int, pool,
-              threads: int) -> sp.csr_matrix:
-    """``diag(scale) A`` from the hits ``(recv, src, w)`` of each direction, in direction order:
-    the samples of one (receiver, source) pair are summed in that order.  Rows are split into
-    ``threads`` ranges of about equal sample counts, assembled in parallel."""
+              bounds: np.ndarray) -> sp.csr_matrix:
+    """``diag(scale) A`` from the hits ``(recv, src, w, start)`` of each direction (grouped by
+    the row ranges ``bounds``, :func:`.line_kernels.compact_hits`), in direction order: the
+    samples of one (receiver, source) pair are summed in that order.  Each row range is
+    assembled on its own thread, from its own hits of each direction only."""
     indptr = np.zeros(n + 1, np.int64)
     np.cumsum(counts, out=indptr[1:])
     cols = np.empty(indptr[-1], np.int32)
     vals = np.empty(indptr[-1])
     pos = indptr[:-1].copy()
-    cuts = np.searchsorted(indptr, np.linspace(0, indptr[-1], threads + 1)[1:-1])
-    bounds = [0, *sorted(set(int(c) for c in cuts) - {0, n}), n]
 
     def rows(k):
-        lo, hi = bounds[k], bounds[k + 1]
-        for recv, src, w in hits:
-            K.scatter_hits(recv, src, w, pos, cols, vals, lo, hi)
-        return K.coalesce(indptr, cols, vals, scale, lo, hi, n)
+        for recv, src, w, start in hits:
+            K.scatter_hits(recv, src, w, start[k], start[k + 1], pos, cols, vals)
+        return K.coalesce(indptr, cols, vals, scale, bounds[k], bounds[k + 1], n)
 
     parts = list(pool.map(rows, range(len(bounds) - 1)))
     ptr = np.zeros(n + 1, np.int64)
@@ -234,6 +242,6 @@ def _assemble(hits, counts: np.ndarray, scale: np.ndarray, n: int, pool,
     idx = np.concatenate([p[1] for p in parts])
     val = np.concatenate([p[2] for p in parts])
     itype = np.int32 if len(val) < 2**31 else np.int64
-    A = sp.csr_matrix((val, idx.astype(itype), ptr.astype(itype)), shape=(n, n))
+    A = sp.csr_matrix((val, idx.astype(itype, copy=False), ptr.astype(itype)), shape=(n, n))
     A.has_sorted_indices = True
     return A
