@@ -345,3 +345,107 @@ def test_interpolation_criterion_ignores_linear_gradients():
     _, F_seed, _ = adaptive_subdivide(V, F, ramp, criterion="seed", **kw)
     _, F_step, _ = adaptive_subdivide(V, F, step, criterion="interpolation", **kw)
     assert len(F_lin) == 2 and len(F_seed) > 2 and len(F_step) > 20
+
+
+# -- the compiled bisection against the vectorised rounds it replaced ----------------------------
+
+
+def numpy_bisect(V, F, origin, want):
+    """One :meth:`_Mesh.bisect` call as the vectorised numpy rounds computed it (the edge table
+    rebuilt by ``np.unique`` every round, the closure by passes over every face)."""
+    V, F = np.array(V, np.float64), np.array(F, np.int64)
+    want = np.array(want, bool)
+    while want.any():
+        a, b = F, np.roll(F, -1, axis=1)
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        key = lo * len(V) + hi
+        ukey, first, inv = np.unique(key.ravel(), return_index=True, return_inverse=True)
+        eid = inv.reshape(-1, 3)
+        d = V[hi.ravel()[first]] - V[lo.ravel()[first]]
+        L2 = np.einsum("ij,ij->i", d, d)[eid]
+        r = np.arange(len(F))
+        best = np.zeros(len(F), np.int64)
+        for j in (1, 2):
+            lb, kb = L2[r, best], key[r, best]
+            best = np.where((L2[:, j] > lb) | ((L2[:, j] == lb) & (key[:, j] > kb)), j, best)
+        is_long = np.zeros((len(F), 3))
+        is_long[r, best] = 1
+        terminal = (np.bincount(eid.ravel(), is_long.ravel(), len(ukey))
+                    == np.bincount(eid.ravel(), minlength=len(ukey)))
+        le = eid[r, best]
+        marked, edge_mark = want.copy(), np.zeros(len(ukey), bool)
+        while True:
+            edge_mark[le[marked]] = True
+            grown = marked | edge_mark[eid].any(axis=1)
+            if (grown == marked).all():
+                break
+            marked = grown
+        faces = np.flatnonzero((edge_mark & terminal)[le])
+        edges, one = np.unique(le[faces], return_index=True)
+        j = best[faces]
+        fa, fb, fc = F[faces, j], F[faces, (j + 1) % 3], F[faces, (j + 2) % 3]
+        vid = np.full(len(ukey), -1)
+        vid[edges] = len(V) + np.arange(len(edges))
+        V = np.concatenate([V, 0.5 * (V[fa[one]] + V[fb[one]])])
+        mid = vid[le[faces]]
+        F = np.concatenate([F, np.column_stack([mid, fb, fc])])
+        F[faces] = np.column_stack([fa, mid, fc])
+        origin = np.concatenate([origin, origin[faces]])
+        want[faces] = False
+        want = np.concatenate([want, np.zeros(len(faces), bool)])
+    return V, F, origin
+
+
+def book():
+    """Three quads sharing one edge (non-manifold) and a triangle hanging off one of them."""
+    V = np.array([[0, 0, 0], [0, 0, 1], [1, 0, 0], [1, 0, 1], [0, 1, 0], [0, 1, 1],
+                  [-1, -1, 0], [-1, -1, 1], [2, 2, 2]], np.float64)
+    F = np.array([[0, 2, 3], [0, 3, 1], [0, 4, 5], [0, 5, 1], [0, 1, 7], [0, 7, 6], [2, 3, 8]])
+    return V, F
+
+
+@pytest.mark.parametrize("mesh", [jittered_plane, cube, book])
+def test_compiled_bisection_matches_numpy_rounds(mesh):
+    """The compiled rounds (``bisect_kernels``) give the vectorised rounds' mesh, vertex for
+    vertex and face for face, over successive random requests (non-manifold edges included)."""
+    from mitsuba_discrad.display.subdivide import _Mesh
+
+    V, F = mesh()
+    m, origin = _Mesh(V, F), np.arange(len(F))
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        want = rng.random(m.nf) < 0.3
+        V, F, origin = numpy_bisect(V, F, origin, want)
+        fresh = m.bisect(want)
+        V2, F2, o2 = m.arrays()
+        np.testing.assert_array_equal(V2, V)
+        np.testing.assert_array_equal(F2, F)
+        np.testing.assert_array_equal(o2, origin)
+        assert len(fresh) == len(F) and fresh[len(want):].all()
+
+
+def test_subdivide_many_is_each_alone():
+    """:func:`adaptive_subdivide_many` gives every mesh exactly what it gets alone (an empty mesh
+    and a per-mesh face budget included); ``face_ids`` index each mesh's own faces."""
+    from mitsuba_discrad.display.subdivide import adaptive_subdivide_many
+
+    meshes = [cube(), (np.zeros((0, 3)), np.zeros((0, 3), int)), jittered_plane(), book()]
+    meshes = [(V + [3.0 * i, 0, 0], F) for i, (V, F) in enumerate(meshes)]
+
+    def fn(p, f, m):
+        return np.column_stack([np.cos(1.3 * f + m), np.sin(5 * p[:, 1]), p[:, 2]])
+
+    for ids in ("current", "original"):
+        for max_faces in (10**6, 300):
+            kw = dict(min_size=0.02, size_limit=0.05, sensitivity=30, ids=ids,
+                      max_faces=max_faces, criterion="interpolation")
+            many = adaptive_subdivide_many(meshes, fn, **kw)
+            for i, (V, F) in enumerate(meshes):
+                V1, F1, st1 = adaptive_subdivide(V, F, lambda p, f, i=i: fn(p, f, i), **kw)
+                V2, F2, st2 = many[i]
+                np.testing.assert_array_equal(V2, V1)
+                np.testing.assert_array_equal(F2, F1)
+                np.testing.assert_array_equal(st2.pop("origin"), st1.pop("origin"))
+                st1.pop("seconds"), st2.pop("seconds")
+                assert st2 == st1
+            assert any(st["truncated"] for _, _, st in many) == (max_faces == 300)

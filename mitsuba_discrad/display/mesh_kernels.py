@@ -120,3 +120,94 @@ def normals_areas(V, F):
         N[f, 0], N[f, 1], N[f, 2] = c0 / d, c1 / d, c2 / d
         A[f] = 0.5 * n
     return N, A
+
+
+@njit(nogil=True, cache=True)
+def _mix(x):
+    """The splitmix64 finaliser (every input bit reaches every output bit)."""
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+@njit(nogil=True, cache=True)
+def distinct_points(P, N, G):
+    """The distinct rows of ``(P (k, 3), N (k, 3), G (k,))``, compared bit for bit (a hash
+    table): ``first (u,)`` the first row of each in order of first occurrence, ``inv (k,)`` the
+    distinct row of every row.  A query that is a pure function of the rows needs evaluating at
+    ``first`` only (the control points of neighbouring triangles coincide)."""
+    k = P.shape[0]
+    size = 1
+    while size < 2 * k:
+        size *= 2
+    table = np.full(size, -1, np.int64)
+    Pb, Nb = P.view(np.int64), N.view(np.int64)
+    first = np.empty(k, np.int64)
+    inv = np.empty(k, np.int64)
+    u = 0
+    for i in range(k):
+        h = _mix(np.uint64(G[i]))
+        for c in range(3):
+            h = _mix(h ^ np.uint64(Pb[i, c]))
+            h = _mix(h ^ np.uint64(Nb[i, c]))
+        s = np.int64(h & np.uint64(size - 1))
+        while True:
+            j = table[s]
+            if j < 0:
+                table[s] = u
+                first[u] = i
+                inv[i] = u
+                u += 1
+                break
+            r = first[j]
+            if (G[r] == G[i] and Pb[r, 0] == Pb[i, 0] and Pb[r, 1] == Pb[i, 1]
+                    and Pb[r, 2] == Pb[i, 2] and Nb[r, 0] == Nb[i, 0] and Nb[r, 1] == Nb[i, 1]
+                    and Nb[r, 2] == Nb[i, 2]):
+                inv[i] = j
+                break
+            s = (s + 1) & (size - 1)
+    return first[:u].copy(), inv
+
+
+@njit(nogil=True, cache=True)
+def lattice_points(V, F, B):
+    """Control points ``(m, P, 3)`` of triangles ``V[F]`` at barycentrics ``B (P, 3)``, summed
+    as numpy's ``einsum("pk,mkc->mpc", B, V[F])`` sums them (from 0, k = 0, 1, 2)."""
+    m, P = F.shape[0], B.shape[0]
+    out = np.empty((m, P, 3))
+    for f in range(m):
+        for p in range(P):
+            for c in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += B[p, k] * V[F[f, k], c]
+                out[f, p, c] = acc
+    return out
+
+
+@njit(nogil=True, cache=True)
+def interpolation_distance(colors, B, corners):
+    """Per triangle, the largest colour distance between the colours at its control points
+    ``colors (m, P, 3)`` and their linear interpolation from the corners (control points
+    ``corners``, barycentrics ``B``): :func:`.subdivide.split_decision`'s ``"interpolation"``
+    ``d``, operation by operation as its numpy code (``einsum``, ``mean``, ``norm``, ``max``)."""
+    m, P = colors.shape[0], colors.shape[1]
+    d = np.empty(m)
+    D = np.empty(3)
+    for f in range(m):
+        best = 0.0
+        for p in range(P):
+            for c in range(3):
+                acc = 0.0
+                for k in range(3):
+                    acc += B[p, k] * colors[f, corners[k], c]
+                D[c] = colors[f, p, c] - acc
+            mu = ((D[0] + D[1]) + D[2]) / 3.0
+            x0, x1, x2 = D[0] - mu, D[1] - mu, D[2] - mu
+            v = abs(mu) + math.sqrt((x0 * x0 + x1 * x1) + x2 * x2)
+            if p == 0 or v > best or v != v:
+                best = v
+            if best != best:
+                break
+        d[f] = best
+    return d

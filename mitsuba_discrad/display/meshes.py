@@ -47,7 +47,7 @@ from .caustic_map import (
     refine_caustic,
 )
 from .conserve import conserve_means
-from .mesh_kernels import normals_areas
+from .mesh_kernels import distinct_points, normals_areas
 from .point_radiance import DEFAULT_MIN_COS, DEFAULT_RADIUS, ElementIndex
 
 MESH_MODES = ("adaptive", "uniform", "original")
@@ -118,9 +118,10 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
     refl = result.L - els.E
     scale = float(np.average(refl.mean(1), weights=els.area)) or 1.0
     out, pairs = [], []
-    for si, shape in enumerate(result.scene.shapes):
-        if shape.material == "none":
-            continue
+    shapes = [(si, s) for si, s in enumerate(result.scene.shapes) if s.material != "none"]
+    adaptive = (_adaptive_meshes(shapes, index, L, params, scale, h)
+                if params.mesh == "adaptive" else {})
+    for si, shape in shapes:
         t0 = time.perf_counter()
         V, F = shape.V, shape.F
         stats = {"input_faces": int(len(F))}
@@ -130,16 +131,9 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
             V, F, st = subdivide.uniform_subdivide(Vw, Fw, params.max_edge * h, params.max_faces)
             origin = st["origin"]
         elif params.mesh == "adaptive":
-            Vw, Fw, _ = subdivide.weld_vertices(V, F)
-            fn = transfer.face_radiance_fn(si, shape.N, index, L, 0, params.transfer,
-                                           params.transfer_radius)
-            # the radiance of the faces is compared on a display scale: relative to the mean
-            V, F, st = subdivide.adaptive_subdivide(
-                Vw, Fw, lambda p, f, fn=fn: fn(p, f) / scale, min_size=params.min_size * h,
-                size_limit=params.size_limit * h, sensitivity=params.sensitivity / h,
-                control_density=params.control_density, max_faces=params.max_faces,
-                ids="original", criterion=params.criterion)
+            V, F, st, share = adaptive[si]
             stats.update({k: v for k, v in st.items() if np.isscalar(v)})
+            t0 -= share  # this shape's share of the batched subdivision's time
             origin = st["origin"]
             V, F, origin = _refine_caustic(V, F, origin, si, shape, cmap, params, scale, stats)
         if params.mesh == "original":
@@ -170,6 +164,39 @@ def display_meshes(result, params: MeshParams | None = None, progress=None) -> l
             progress(shape.id)
     conserve_means(pairs, result)
     return out
+
+
+def _adaptive_meshes(shapes, index, L, params: MeshParams, scale: float, h: float):
+    """The adaptive subdivision of every ``(si, shape)`` of ``shapes``, all in one
+    :func:`.subdivide.adaptive_subdivide_many` call (each mesh as on its own; one radiance query
+    and one compiled bisection per pass for all shapes, not one per shape).  The radiance is
+    :func:`.transfer.face_radiance_fn`'s on the front side, relative to the mean ``scale``
+    (a display scale).  Returns ``{si: (V, F, stats, seconds)}``, ``seconds`` the shape's
+    share of the call's time (by control points evaluated)."""
+    if not shapes:
+        return {}
+    t0 = time.perf_counter()
+    welded = [subdivide.weld_vertices(s.V, s.F)[:2] for _, s in shapes]
+    N = np.concatenate([np.asarray(s.N, np.float64).reshape(-1, 3) for _, s in shapes])
+    foff = np.cumsum([0] + [len(s.F) for _, s in shapes])[:-1]
+    S = np.array([si for si, _ in shapes], np.int64)
+
+    def fn(p, f, m):
+        # neighbouring triangles share control points: evaluate each distinct one once
+        Nq = N[foff[m] + f]
+        first, inv = distinct_points(p, Nq, m)
+        return (index.radiance_at(p[first], Nq[first], S[m[first]], 0, L, params.transfer,
+                                  params.transfer_radius, DEFAULT_MIN_COS) / scale)[inv]
+
+    res = subdivide.adaptive_subdivide_many(
+        welded, fn, min_size=params.min_size * h, size_limit=params.size_limit * h,
+        sensitivity=params.sensitivity / h, control_density=params.control_density,
+        max_faces=params.max_faces, ids="original", criterion=params.criterion)
+    dt = time.perf_counter() - t0
+    ev = np.array([st["evaluations"] for _, _, st in res], np.float64)
+    w = ev / ev.sum() if ev.sum() > 0 else np.full(len(ev), 1.0 / len(ev))
+    return {si: (V, F, st, dt * wi) for (si, _), (V, F, st), wi in zip(shapes, res, w,
+                                                                     strict=True)}
 
 
 def _values(result, keep, index, params: MeshParams):

@@ -25,13 +25,19 @@ compared as (squared length, edge key), a strict total order, so a path strictly
 ends.  Every bisected edge is at least as long as the longest edge of the triangle that asked for
 it, so ``min_size`` is respected by the propagation too.
 
-Implementation: vectorised.  Each *round* rebuilds the edge table (an edge -> faces incidence over
-sorted vertex pairs, each undirected edge once, from the lower-numbered vertex, as in the report),
-closes the set of triangles that want a split under propagation, and bisects all terminal edges of
-that set simultaneously.  A *pass* evaluates the criterion on every triangle that is new since the
-last pass (one ``radiance_fn`` call for all their control points), then runs rounds until every
-triangle that asked has been bisected once.  Passes repeat until no triangle asks (or until
-``max_faces``).
+Implementation.  Each *round* closes the set of triangles that want a split under propagation and
+bisects all terminal edges of that set simultaneously, in a compiled loop over an edge table that
+it updates in place (:mod:`.bisect_kernels`: each undirected edge once, over sorted vertex pairs;
+the vectorised rounds before it rebuilt the table with ``np.unique`` every round and gave the same
+meshes, vertex for vertex).  A *pass* evaluates the criterion on every triangle that is new since
+the last pass (one ``radiance_fn`` call for all their control points, the control points and the
+``interpolation`` criterion compiled too), then runs rounds until every triangle that asked has
+been bisected once.  Passes repeat until no triangle asks (or until ``max_faces``).
+:func:`adaptive_subdivide_many` runs the passes of several meshes together (one call per pass for
+all the shapes of a scene).  Measured (2 shared cores, old and new code alternating in one
+process, best of 25, two runs): ``display_meshes`` of the Cornell box 0.21-0.22 s -> 0.10-0.11 s,
+of ``room`` 0.25 s -> 0.11 s; a 100k-face sphere split to 300k faces (14 passes, 122 rounds)
+24-25 s -> 0.7-0.9 s.
 
 :func:`uniform_subdivide` uses the same machinery to split until every edge is ``<= max_edge`` (the
 baseline of the facets-vs-error comparison).
@@ -43,7 +49,8 @@ import time
 
 import numpy as np
 
-from .mesh_kernels import longest_edges, unique_rows
+from .bisect_kernels import BisectMesh
+from .mesh_kernels import interpolation_distance, lattice_points, longest_edges, unique_rows
 
 DEFAULT_CONTROL_DENSITY = 3
 DEFAULT_MAX_FACES = 2_000_000
@@ -148,8 +155,10 @@ def split_decision(pts, colors, *, min_size, size_limit, sensitivity, longest,
         c = int(round((np.sqrt(8 * P + 1) - 3) / 2))  # lattice intervals per edge
         B = barycentric_lattice(c)
         corners = [int(np.nonzero(np.isclose(B[:, k], 1.0))[0][0]) for k in range(3)]
-        lin = np.einsum("pk,mkc->mpc", B, colors[:, corners])
-        d = color_distance(colors, lin).max(axis=1)
+        # d = color_distance(colors, einsum("pk,mkc->mpc", B, colors[:, corners])).max(1),
+        # compiled (the same operations in the same order)
+        d = interpolation_distance(np.ascontiguousarray(colors, np.float64), B,
+                                   np.array(corners, np.int64))
         l = np.asarray(longest, np.float64)
     elif criterion != "seed":
         raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
@@ -173,119 +182,7 @@ def split_decision(pts, colors, *, min_size, size_limit, sensitivity, longest,
 # -- conforming longest-edge bisection ------------------------------------------------------------
 
 
-class _Mesh:
-    """Growable triangle mesh with per-face origin (index of the input face it descends from)."""
-
-    def __init__(self, V, F):
-        self.V = np.array(V, np.float64).reshape(-1, 3)
-        self.F = np.array(F, np.int64).reshape(-1, 3)
-        self.nv = len(self.V)
-        self.nf = len(self.F)
-        self.origin = np.arange(self.nf, dtype=np.int64)
-        self.splits = 0
-        self.rounds = 0
-        self.min_split_edge = np.inf
-
-    def _grow(self, nv, nf):
-        if nv > len(self.V):
-            V = np.empty((max(nv, 2 * len(self.V)), 3))
-            V[: self.nv] = self.V[: self.nv]
-            self.V = V
-        if nf > len(self.F):
-            cap = max(nf, 2 * len(self.F))
-            F = np.empty((cap, 3), np.int64)
-            F[: self.nf] = self.F[: self.nf]
-            o = np.empty(cap, np.int64)
-            o[: self.nf] = self.origin[: self.nf]
-            self.F, self.origin = F, o
-
-    def edges(self):
-        """Edge table of the current mesh.
-
-        Returns ``eid`` (nf, 3) edge of each face side (side j joins corners j and j+1),
-        ``best`` (nf,) local index of each face's longest side, ``terminal`` (ne,) bool, and
-        ``len2`` (ne,) squared edge lengths.
-        """
-        F = self.F[: self.nf]
-        V = self.V
-        a = F
-        b = np.roll(F, -1, axis=1)
-        lo = np.minimum(a, b)
-        hi = np.maximum(a, b)
-        key = lo * np.int64(max(self.nv, 1)) + hi
-        ukey, first, inv = np.unique(key.ravel(), return_index=True, return_inverse=True)
-        eid = inv.reshape(-1, 3)
-        flo = lo.ravel()[first]
-        fhi = hi.ravel()[first]
-        len2 = np.einsum("ij,ij->i", V[fhi] - V[flo], V[fhi] - V[flo])
-        L2 = len2[eid]
-        best = np.zeros(len(F), np.int64)
-        r = np.arange(len(F))
-        for j in (1, 2):
-            lb = L2[r, best]
-            kb = key[r, best]
-            better = (L2[:, j] > lb) | ((L2[:, j] == lb) & (key[:, j] > kb))
-            best = np.where(better, j, best)
-        is_long = np.zeros((len(F), 3), bool)
-        is_long[r, best] = True
-        cnt = np.bincount(eid.ravel(), minlength=len(ukey))
-        cl = np.bincount(eid.ravel(), weights=is_long.ravel(), minlength=len(ukey))
-        terminal = cl == cnt
-        return eid, best, terminal, len2
-
-    def bisect(self, want: np.ndarray) -> np.ndarray:
-        """Bisect every face with ``want`` once (with the LEPP closure); returns the fresh faces.
-
-        ``want`` (nf,) bool.  Returns a bool mask over the faces after the call: faces created or
-        changed (both children of every bisected face).
-        """
-        want = np.array(want, bool)
-        fresh = np.zeros(self.nf, bool)
-        while want.any():
-            self.rounds += 1
-            eid, best, terminal, len2 = self.edges()
-            r = np.arange(self.nf)
-            le = eid[r, best]
-            marked = want.copy()
-            edge_mark = np.zeros(len(terminal), bool)
-            while True:
-                edge_mark[le[marked]] = True
-                grown = marked | edge_mark[eid].any(axis=1)
-                if (grown == marked).all():
-                    break
-                marked = grown
-            split_edge = edge_mark & terminal
-            faces = np.flatnonzero(split_edge[le])
-            edges = np.unique(le[faces])
-            # new vertices: midpoints of the split edges
-            F = self.F
-            j = best[faces]
-            a = F[faces, j]
-            b = F[faces, (j + 1) % 3]
-            c = F[faces, (j + 2) % 3]
-            vid = np.full(len(terminal), -1, np.int64)
-            vid[edges] = self.nv + np.arange(len(edges))
-            self._grow(self.nv + len(edges), self.nf + len(faces))
-            # endpoints of each split edge from one of its faces
-            _, one = np.unique(le[faces], return_index=True)
-            self.V[vid[edges]] = 0.5 * (self.V[a[one]] + self.V[b[one]])
-            self.min_split_edge = min(self.min_split_edge, float(np.sqrt(len2[edges].min())))
-            self.nv += len(edges)
-            mid = vid[le[faces]]
-            new = self.nf + np.arange(len(faces))
-            self.F[faces] = np.column_stack([a, mid, c])
-            self.F[new] = np.column_stack([mid, b, c])
-            self.origin[new] = self.origin[faces]
-            self.nf += len(faces)
-            self.splits += len(edges)
-            want[faces] = False
-            want = np.concatenate([want, np.zeros(len(faces), bool)])
-            fresh = np.concatenate([fresh, np.ones(len(faces), bool)])
-            fresh[faces] = True
-        return fresh
-
-    def arrays(self):
-        return self.V[: self.nv].copy(), self.F[: self.nf].copy(), self.origin[: self.nf].copy()
+_Mesh = BisectMesh  # the growable mesh and its compiled rounds (:mod:`.bisect_kernels`)
 
 
 def _longest(V, F) -> np.ndarray:
@@ -340,58 +237,133 @@ def adaptive_subdivide(V, F, radiance_fn, *, min_size: float, size_limit: float,
         ``seconds``, ``origin`` ((m2,) input face of each output face), ``per_pass`` (list of
         (faces asked, faces after)).
     """
-    _check_adaptive(min_size, size_limit, sensitivity, ids)
-    t0 = time.perf_counter()
-    mesh = _Mesh(V, F)
-    passes, evaluations, truncated, per_pass = _split_passes(
-        mesh, radiance_fn, min_size=min_size, size_limit=size_limit, sensitivity=sensitivity,
-        control_density=control_density, max_faces=max_faces, ids=ids, max_passes=max_passes,
-        criterion=criterion)
-    V2, F2, origin = mesh.arrays()
-    stats = {
-        "passes": passes, "rounds": mesh.rounds, "splits": mesh.splits, "faces": len(F2),
-        "vertices": len(V2), "evaluations": evaluations,
-        "min_split_edge": mesh.min_split_edge if mesh.splits else None,
-        "truncated": truncated, "seconds": time.perf_counter() - t0, "origin": origin,
-        "per_pass": per_pass,
-    }
+    [(V2, F2, stats)] = adaptive_subdivide_many(
+        [(V, F)], lambda p, f, m: radiance_fn(p, f), min_size=min_size, size_limit=size_limit,
+        sensitivity=sensitivity, control_density=control_density, max_faces=max_faces,
+        ids=ids, max_passes=max_passes, criterion=criterion)
     return V2, F2, stats
 
 
-def _split_passes(mesh: _Mesh, radiance_fn, *, min_size, size_limit, sensitivity,
+def adaptive_subdivide_many(meshes, radiance_fn, *, min_size: float, size_limit: float,
+                            sensitivity: float, control_density: int = DEFAULT_CONTROL_DENSITY,
+                            max_faces: int = DEFAULT_MAX_FACES, ids: str = "current",
+                            max_passes: int = 200, criterion: str = "seed"):
+    """:func:`adaptive_subdivide` of several meshes at once, each exactly as on its own.
+
+    The meshes are held as one (disjoint vertex sets): each pass evaluates the fresh faces of
+    all of them in one ``radiance_fn`` call and bisects them in one compiled call, so that many
+    small meshes cost a few large calls instead of many small ones.  ``max_faces`` and
+    ``max_passes`` apply to each mesh.
+
+    Parameters
+    ----------
+    meshes : list of (V (n, 3), F (m, 3))
+    radiance_fn : callable
+        ``radiance_fn(points (k, 3), face_ids (k,), mesh_ids (k,)) -> (k, 3)``: ``face_ids``
+        index mesh ``mesh_ids``' current or input faces (``ids``).
+    min_size, size_limit, sensitivity, control_density, max_faces, ids, max_passes, criterion
+        As in :func:`adaptive_subdivide`.
+
+    Returns
+    -------
+    list of ``(V2, F2, stats)``, one per mesh, as :func:`adaptive_subdivide` returns them;
+    ``stats["seconds"]`` is the time of the whole call.
+    """
+    _check_adaptive(min_size, size_limit, sensitivity, ids)
+    t0 = time.perf_counter()
+    n = len(meshes)
+    if n == 0:
+        return []
+    Vs = [np.asarray(V, np.float64).reshape(-1, 3) for V, _ in meshes]
+    Fs = [np.asarray(F, np.int64).reshape(-1, 3) for _, F in meshes]
+    voff = np.concatenate([[0], np.cumsum([len(V) for V in Vs])]).astype(np.int64)
+    foff = np.concatenate([[0], np.cumsum([len(F) for F in Fs])]).astype(np.int64)
+    mesh = _Mesh(np.concatenate(Vs), np.concatenate([F + voff[i] for i, F in enumerate(Fs)]),
+                 np.repeat(np.arange(n), np.diff(foff)))
+    if len(mesh.rounds_m) < n:  # the last meshes have no faces
+        mesh.rounds_m, mesh.splits_m = np.zeros(n, np.int64), np.zeros(n, np.int64)
+        mesh.min_split_m = np.full(n, np.inf)
+    passes, evaluations, truncated, per_pass = _split_passes(
+        mesh, radiance_fn, n, foff, min_size=min_size, size_limit=size_limit,
+        sensitivity=sensitivity, control_density=control_density, max_faces=max_faces,
+        ids=ids, max_passes=max_passes, criterion=criterion)
+    seconds = time.perf_counter() - t0
+    out = []
+    for i, (V2, F2, origin) in enumerate(_per_mesh(mesh, n, voff, foff)):
+        splits = int(mesh.splits_m[i])
+        out.append((V2, F2, {
+            "passes": int(passes[i]), "rounds": int(mesh.rounds_m[i]), "splits": splits,
+            "faces": len(F2), "vertices": len(V2), "evaluations": int(evaluations[i]),
+            "min_split_edge": float(mesh.min_split_m[i]) if splits else None,
+            "truncated": bool(truncated[i]), "seconds": seconds, "origin": origin,
+            "per_pass": per_pass[i]}))
+    return out
+
+
+def _split_passes(mesh: _Mesh, radiance_fn, n, foff, *, min_size, size_limit, sensitivity,
                   control_density, max_faces, ids, max_passes, criterion):
-    """The passes of :func:`adaptive_subdivide` on ``mesh`` (in place): evaluate the criterion
-    on the faces new since the last pass, bisect those that ask.  Returns ``passes``,
-    ``evaluations``, ``truncated`` and ``per_pass``."""
+    """The passes of :func:`adaptive_subdivide_many` on ``mesh`` (in place, ``n`` meshes):
+    evaluate the criterion on the faces new since the last pass, bisect those that ask.
+    Returns, per mesh, ``passes``, ``evaluations``, ``truncated`` and ``per_pass``."""
     B = barycentric_lattice(control_density)
     fresh = np.ones(mesh.nf, bool)
-    passes = 0
-    evaluations = 0
-    truncated = False
-    per_pass = []
-    while fresh.any() and passes < max_passes:
-        if mesh.nf >= max_faces:
-            truncated = True
-            break
+    passes = np.zeros(n, np.int64)
+    evaluations = np.zeros(n, np.int64)
+    truncated = np.zeros(n, bool)
+    per_pass = [[] for _ in range(n)]
+    while fresh.any() and passes.max() < max_passes:
+        fm = mesh.omesh[mesh.origin[: mesh.nf]]
+        nf_m = np.bincount(fm, minlength=n)
+        full = nf_m >= max_faces
+        if full.any():  # those meshes stop here
+            truncated |= full & (np.bincount(fm[fresh], minlength=n) > 0)
+            fresh &= ~full[fm]
         cand, longest = _candidates(mesh, fresh, min_size)
         if not len(cand):
             break
-        pts, col = _control_colors(mesh, cand, B, radiance_fn, ids)
-        evaluations += len(cand) * len(B)
+        cm = fm[cand]
+        pts, col = _control_colors(mesh, cand, cm, foff, B, radiance_fn, ids)
+        evaluations += np.bincount(cm, minlength=n) * len(B)
         split, score, _, _ = split_decision(pts, col, min_size=min_size, size_limit=size_limit,
                                             sensitivity=sensitivity, longest=longest,
                                             criterion=criterion)
-        targets = cand[split]
-        if not len(targets):
+        if not split.any():
             break
-        targets, trimmed = _within_budget(targets, score[split], max_faces - mesh.nf)
+        targets, trimmed = _within_budget(cand[split], cm[split], score[split],
+                                          max_faces - nf_m)
         truncated |= trimmed
         want = np.zeros(mesh.nf, bool)
         want[targets] = True
         fresh = mesh.bisect(want)
-        passes += 1
-        per_pass.append((int(len(targets)), int(mesh.nf)))
+        asked = np.bincount(fm[targets], minlength=n)
+        nf_m = np.bincount(mesh.omesh[mesh.origin[: mesh.nf]], minlength=n)
+        for i in np.flatnonzero(asked):
+            passes[i] += 1
+            per_pass[i].append((int(asked[i]), int(nf_m[i])))
     return passes, evaluations, truncated, per_pass
+
+
+def _per_mesh(mesh: _Mesh, n, voff, foff):
+    """``(V, F, origin)`` of each of the ``n`` meshes held in ``mesh`` (input vertices first,
+    then the midpoints, faces in their order of creation, as on its own)."""
+    V, F, origin = mesh.arrays()
+    if n == 1:
+        return [(V, F, origin)]
+    fm = mesh.omesh[origin]
+    vm = np.repeat(np.arange(n), np.diff(voff))
+    vm = np.concatenate([vm, np.zeros(len(V) - len(vm), np.int64)])
+    vm[F.ravel()] = np.repeat(fm, 3)
+    forder = np.argsort(fm, kind="stable")
+    vorder = np.argsort(vm, kind="stable")
+    fcut = np.searchsorted(fm[forder], np.arange(n + 1))
+    vcut = np.searchsorted(vm[vorder], np.arange(n + 1))
+    local = np.empty(len(V), np.int64)
+    local[vorder] = np.arange(len(V)) - vcut[vm[vorder]]
+    out = []
+    for i in range(n):
+        fs, vs = forder[fcut[i]:fcut[i + 1]], vorder[vcut[i]:vcut[i + 1]]
+        out.append((V[vs], local[F[fs]], origin[fs] - foff[i]))
+    return out
 
 
 def _check_adaptive(min_size, size_limit, sensitivity, ids) -> None:
@@ -411,26 +383,42 @@ def _candidates(mesh: _Mesh, fresh: np.ndarray, min_size: float):
     return cand[ok], longest[ok]
 
 
-def _control_colors(mesh: _Mesh, cand: np.ndarray, B: np.ndarray, radiance_fn, ids: str):
-    """Control points (m, P, 3) of faces ``cand`` and their colours (m, P, 3), one
-    ``radiance_fn`` call for all (a one-channel colour is repeated to three)."""
+def _control_colors(mesh: _Mesh, cand, cm, foff, B: np.ndarray, radiance_fn, ids: str):
+    """Control points (m, P, 3) of faces ``cand`` (of meshes ``cm``) and their colours
+    (m, P, 3), one ``radiance_fn`` call for all (a one-channel colour is repeated to three)."""
     P = len(B)
-    pts = np.einsum("pk,mkc->mpc", B, mesh.V[mesh.F[cand]])
-    fid = mesh.origin[cand] if ids == "original" else cand
-    col = np.asarray(radiance_fn(pts.reshape(-1, 3), np.repeat(fid, P)), np.float64)
+    pts = lattice_points(mesh.V, mesh.F[cand], B)  # einsum("pk,mkc->mpc", B, V[F[cand]])
+    if ids == "original":
+        fid = mesh.origin[cand] - foff[cm]
+    elif len(foff) == 2:
+        fid = cand
+    else:  # the rank of each face among the current faces of its mesh
+        fm = mesh.omesh[mesh.origin[: mesh.nf]]
+        order = np.argsort(fm, kind="stable")
+        rank = np.empty(mesh.nf, np.int64)
+        rank[order] = np.arange(mesh.nf) - np.searchsorted(fm[order], fm[order])
+        fid = rank[cand]
+    col = np.asarray(radiance_fn(pts.reshape(-1, 3), np.repeat(fid, P), np.repeat(cm, P)),
+                     np.float64)
     col = col.reshape(len(cand), P, -1)
     if col.shape[2] == 1:
         col = np.repeat(col, 3, axis=2)
     return pts, col
 
 
-def _within_budget(targets: np.ndarray, score: np.ndarray, budget: int):
-    """Trim ``targets`` to the best-scoring ones when splitting all would pass ``budget`` faces;
-    returns them and whether they were trimmed."""
-    if 2 * len(targets) <= budget:
-        return targets, False
-    keep = max(budget // 2, 1)
-    return targets[np.argsort(-score, kind="stable")[:keep]], True
+def _within_budget(targets, tm, score, budget):
+    """Per mesh (``tm``, budgets ``budget`` faces), trim ``targets`` to the best-scoring ones
+    where splitting all would pass the budget; returns them and which meshes were trimmed."""
+    over = np.flatnonzero(2 * np.bincount(tm, minlength=len(budget)) > budget)
+    trimmed = np.zeros(len(budget), bool)
+    if not len(over):
+        return targets, trimmed
+    trimmed[over] = True
+    keep = ~np.isin(tm, over)
+    for i in over:
+        rows = np.flatnonzero(tm == i)
+        keep[rows[np.argsort(-score[rows], kind="stable")[: max(budget[i] // 2, 1)]]] = True
+    return targets[keep], trimmed
 
 
 def uniform_subdivide(V, F, max_edge: float, max_faces: int = DEFAULT_MAX_FACES):

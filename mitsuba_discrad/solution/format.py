@@ -148,7 +148,7 @@ class Solution:
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
         os.chmod(tmp, 0o755)
         try:
-            np.savez_compressed(tmp / ELEMENTS, **els)
+            _savez_fast(tmp / ELEMENTS, els)
             if self.meshes:
                 (tmp / "shapes").mkdir()
             for m, entry in zip(self.meshes, self.manifest["meshes"], strict=True):
@@ -166,6 +166,18 @@ class Solution:
             raise
         self.manifest, self.path = manifest, out
         return out
+
+
+def _savez_fast(path, arrays: dict) -> None:
+    """``np.savez_compressed(path, **arrays)`` at zlib level 1 instead of 6 (what numpy's
+    ``_savez`` does, with ``compresslevel``): measured on the Cornell box's elements (27k,
+    2.7 MB raw) 0.058 s -> 0.023 s, 661 kB -> 692 kB; ``np.load`` reads it the same."""
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+        for key, value in arrays.items():
+            with z.open(f"{key}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
 
 
 def as_solution(solution, scene=None) -> Solution:
