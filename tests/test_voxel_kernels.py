@@ -118,18 +118,77 @@ def sample_edges(T: np.ndarray, delta: float):
     return np.concatenate(tris), np.concatenate(Ps), np.concatenate(barys)
 
 
-def _weighted_samples(T, N, A, origin, delta, progress=None):
-    """Face and edge samples of every facet with the area each stands for: (tri, P, bary, w).
+def _crossing_samples(T, N, origin, h, delta, nudge):
+    """The crossing samples of :func:`.voxel_kernels.crossing_samples`, one facet, level and
+    point at a time in Python (the same operations in the same order)."""
+    tri, P, bary = [], [], []
+    for f in range(len(T)):
+        k = 0
+        for c in (1, 2):
+            if abs(N[f, c]) > abs(N[f, k]):
+                k = c
+        g = -N[f, k] * N[f]
+        g[k] += 1.0
+        gk = 1.0 - N[f, k] * N[f, k]
+        if gk <= 1e-12:
+            continue
+        z = T[f, :, k]
+        for j in range(int(np.ceil((z.min() - origin[k]) / h)),
+                       int(np.floor((z.max() - origin[k]) / h)) + 1):
+            zj = origin[k] + j * h
+            ends = []
+            for e in range(3):
+                e1 = (e + 1) % 3
+                if (z[e] - zj) * (z[e1] - zj) < 0 and len(ends) < 2:
+                    t = (zj - z[e]) / (z[e1] - z[e])
+                    b = np.zeros(3)
+                    b[e], b[e1] = 1 - t, t
+                    ends.append((T[f, e] + t * (T[f, e1] - T[f, e]), b))
+            if len(ends) != 2:
+                continue
+            (p0, b0), (p1, b1) = ends
+            d = p1 - p0
+            L = np.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+            ts = [0.0, 1.0]  # cut where it crosses the voxel faces of the other two axes
+            for c in range(3):
+                if c == k or p0[c] == p1[c]:
+                    continue
+                lo, hi = min(p0[c], p1[c]), max(p0[c], p1[c])
+                for jj in range(int(np.ceil((lo - origin[c]) / h)),
+                                int(np.floor((hi - origin[c]) / h)) + 1):
+                    t = (origin[c] + jj * h - p0[c]) / (p1[c] - p0[c])
+                    if 0.0 < t < 1.0:
+                        ts.append(t)
+            ts = sorted(ts)
+            for q in range(len(ts) - 1):
+                n = max(int(np.ceil((ts[q + 1] - ts[q]) * L / delta)), 1)
+                for i in range(n):
+                    t = ts[q] + (i + 0.5) / n * (ts[q + 1] - ts[q])
+                    for sign in (-1.0, 1.0):
+                        tri.append(f)
+                        P.append(p0 + t * d + (sign * nudge / gk) * g)
+                        bary.append(b0 + t * (b1 - b0))
+    return (np.array(tri, np.int64), np.array(P).reshape(-1, 3), np.array(bary).reshape(-1, 3))
 
-    A scan-conversion sample covers ``delta^2 / |n_k|`` of its facet; edge samples are there for
-    occupancy (no 6-gaps between facets) and carry a token weight; a facet too small to get any
-    sample is represented by its centroid.  The weights are renormalised so that each facet's
-    samples sum to its exact area.
+
+def _weighted_samples(T, N, A, origin, delta, progress=None, h=None):
+    """Face, edge and crossing samples of every facet with the area each stands for:
+    (tri, P, bary, w).
+
+    A scan-conversion sample covers ``delta^2 / |n_k|`` of its facet; edge and crossing samples
+    are there for occupancy and carry a token weight; a facet too small to get any sample is
+    represented by its centroid.  The weights are renormalised so that each facet's samples sum
+    to its exact area.
     """
     tri, P, bary = sample_faces(T, N, origin, delta)
     if progress:
         progress("voxelise", 0.5)
     etri, eP, ebary = sample_edges(T, delta)
+    if h is not None and len(T):
+        ctri, cP, cbary = _crossing_samples(T, N, origin, h, delta, vx.CROSSING_NUDGE * h)
+        etri = np.concatenate([etri, ctri])
+        eP = np.concatenate([eP, cP])
+        ebary = np.concatenate([ebary, cbary])
     cos_k = np.abs(N).max(1)
     w = np.concatenate([delta**2 / cos_k[tri], 1e-3 * delta**2 / cos_k[etri]])
     tri = np.concatenate([tri, etri])
@@ -343,3 +402,38 @@ def test_longest_edges_and_normals_on_random_triangles():
     CN, smooth = transfer._corner_normals(V, F, N0, A0, 30.0)
     CN0, smooth0 = _corner_normals(V, F, N0, A0, 30.0)
     assert np.array_equal(CN, CN0) and np.array_equal(smooth, smooth0)
+
+
+def test_subdivision_kernels_on_random_values():
+    """The control points, the ``interpolation`` criterion's ``d`` and the edge lengths of the
+    compiled bisection are numpy's ``einsum`` / ``color_distance`` / ``max`` bit for bit (values
+    over six decades, constant colours, NaN), and :func:`distinct_points` finds ``np.unique``'s
+    rows, bit for bit."""
+    from mitsuba_discrad.display import bisect_kernels, mesh_kernels
+
+    rng = np.random.default_rng(5)
+    V = rng.normal(size=(3000, 3)) * 10 ** rng.uniform(-3, 3, (3000, 1))
+    F = rng.integers(0, 3000, (8000, 3))
+    for c in (1, 3, 4):
+        B = subdivide.barycentric_lattice(c)
+        assert np.array_equal(mesh_kernels.lattice_points(V, F, B),
+                              np.einsum("pk,mkc->mpc", B, V[F]))
+        corners = [int(np.flatnonzero(np.isclose(B[:, k], 1.0))[0]) for k in range(3)]
+        col = rng.normal(size=(4000, len(B), 3)) * 10 ** rng.uniform(-3, 3, (4000, 1, 1))
+        col[::7] = col[::7, :1]  # constant colours: d = 0
+        col[5, 2, 1] = np.nan
+        d0 = subdivide.color_distance(col, np.einsum("pk,mkc->mpc", B, col[:, corners]))
+        d = mesh_kernels.interpolation_distance(col, B, np.array(corners))
+        assert np.array_equal(d, d0.max(axis=1), equal_nan=True) and np.isnan(d[5])
+    d = V[F[:, 1]] - V[F[:, 0]]
+    assert np.array_equal([bisect_kernels._len2(V, i, j) for i, j in F[:500, :2]],
+                          np.einsum("ij,ij->i", d, d)[:500])
+    P = np.round(rng.uniform(size=(20000, 3)), 1)
+    N = np.zeros((20000, 3))
+    N[:, 2] = 1.0
+    N[::3, 1] = -0.0  # differs from 0.0 bit for bit
+    G = rng.integers(0, 3, 20000)
+    first, inv = mesh_kernels.distinct_points(P, N, G)
+    rows = np.column_stack([P.view(np.int64), N.view(np.int64), G])
+    assert np.array_equal(rows[first][inv], rows)
+    assert len(first) == len(np.unique(rows, axis=0)) and np.all(np.diff(first) > 0)

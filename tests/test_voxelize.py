@@ -61,3 +61,32 @@ def test_areas_are_exact_and_sides_apart():
     assert counts.max() >= 2
     shared = np.isin(els.key, keys[counts >= 2]) & m
     assert (els.n[shared, 0] > 0.9).any() and (els.n[shared, 0] < -0.9).any()
+
+
+@pytest.mark.parametrize("resolution,bound", [(24, 0.008), (40, 0.006)])
+def test_lines_do_not_pass_through_a_turned_box(resolution, bound, mi):
+    """A closed room around a floating box turned about two axes: from inside the room no back
+    face can be seen, so every line of a wall element should end on a front face (the room is
+    closed: none escapes).  Where a turned face crosses a voxel face along its dominant axis it
+    leaves slivers that hold no scan-conversion sample; without the crossing samples
+    (:func:`.voxel_kernels.crossing_samples`) those slivers had no element and lines went
+    through the box's near face to the back of its far one.  Measured (R 4, area mean over the
+    walls): 1.20% / 1.00% of the walls' samples blocked at resolution 24 / 40 without them,
+    0.60% / 0.40% with them; what is left is the rim of a face's element boxes past a turned
+    face's edge (voxel-scale, falling with the resolution), met by lines that pass beside the
+    box."""
+    from mitsuba_discrad.solve.pipeline import Params, _transport
+
+    T = mi.ScalarTransform4f
+    room = {"type": "cube", "flip_normals": True, "bsdf": {"type": "diffuse"}}
+    box = {"type": "cube", "bsdf": {"type": "diffuse"},
+           "to_world": T().rotate([0, 1, 0], 23).rotate([1, 0, 0], 11).scale(0.45)}
+    scene = load_scene({"type": "scene", "room": room, "box": box,
+                        "light": {"type": "point", "position": [0.5, 0.7, 0.5]}})
+    els = voxelize(scene, resolution=resolution)
+    tr = _transport(els, Params(resolution=resolution, sphere_radius=4.0), None, {})
+    blocked = 1 - np.asarray(tr.A.sum(axis=1)).ravel() - tr.env
+    wall = els.shape == [s.id for s in scene.shapes].index("room")
+    lost = np.average(blocked[wall], weights=els.area[wall])
+    assert lost < bound, lost
+    assert np.abs(tr.env[wall]).max() < 1e-9  # closed: nothing escapes

@@ -95,6 +95,124 @@ def edge_counts(T, delta):
 
 
 @njit(nogil=True, cache=True)
+def _crossing(T, f, k, z, P, bary):
+    """The segment where triangle ``f`` crosses the plane ``x_k = z``: its two end points and
+    their barycentrics into ``P[0:2]``, ``bary[0:2]``; False unless exactly two edges cross."""
+    m = 0
+    for e in range(3):
+        e1 = (e + 1) % 3
+        za, zb = T[f, e, k], T[f, e1, k]
+        if (za - z) * (zb - z) < 0 and m < 2:
+            t = (z - za) / (zb - za)
+            for c in range(3):
+                P[m, c] = T[f, e, c] + t * (T[f, e1, c] - T[f, e, c])
+                bary[m, c] = 0.0
+            bary[m, e] = 1 - t
+            bary[m, e1] = t
+            m += 1
+    return m == 2
+
+
+@njit(nogil=True, cache=True)
+def _cuts(seg, k, origin, h):
+    """The parameters ``0 = t_0 < ... < t_n = 1`` where segment ``seg[0] -> seg[1]`` crosses the
+    voxel faces of the two axes other than ``k`` (sorted, with both ends)."""
+    ts = [0.0, 1.0]
+    for c in range(3):
+        if c == k:
+            continue
+        a, b = seg[0, c], seg[1, c]
+        if a == b:
+            continue
+        lo, hi = min(a, b), max(a, b)
+        for j in range(np.int64(math.ceil((lo - origin[c]) / h)),
+                       np.int64(math.floor((hi - origin[c]) / h)) + 1):
+            t = (origin[c] + j * h - a) / (b - a)
+            if 0.0 < t < 1.0:
+                ts.append(t)
+    out = np.array(ts)
+    out.sort()
+    return out
+
+
+@njit(nogil=True, cache=True)
+def crossing_samples(T, N, origin, h, delta, nudge):
+    """Points on each side of every voxel face a facet crosses along its dominant axis ``k``.
+
+    Where a slanted facet crosses the plane ``x_k = origin_k + j h`` it can leave a sliver in
+    the next voxel of a lattice column thinner than the scan conversion's cell, with no face
+    sample: no element there, a hole in the surface that lines pass through.  Each such
+    crossing segment is cut where it crosses the voxel faces of the other two axes (every voxel
+    it passes gets a point, however short its piece there); along each piece, points at
+    spacing ``<= delta`` (``t = (i + 1/2) / n`` of the piece), each taken twice, moved within
+    the facet's plane by ``nudge`` along ``k`` to either side of the voxel face.
+    Returns ``tri, P, bary`` (token samples, weighted like the edge samples)."""
+    m = T.shape[0]
+    seg = np.empty((2, 3))
+    sb = np.empty((2, 3))
+    total = 0
+    for f in range(m):  # pass 1: count
+        k = 0
+        for c in range(1, 3):
+            if abs(N[f, c]) > abs(N[f, k]):
+                k = c
+        zlo = min(T[f, 0, k], T[f, 1, k], T[f, 2, k])
+        zhi = max(T[f, 0, k], T[f, 1, k], T[f, 2, k])
+        for j in range(np.int64(math.ceil((zlo - origin[k]) / h)),
+                       np.int64(math.floor((zhi - origin[k]) / h)) + 1):
+            if _crossing(T, f, k, origin[k] + j * h, seg, sb):
+                L = math.sqrt((seg[1, 0] - seg[0, 0]) ** 2 + (seg[1, 1] - seg[0, 1]) ** 2
+                              + (seg[1, 2] - seg[0, 2]) ** 2)
+                ts = _cuts(seg, k, origin, h)
+                for q in range(len(ts) - 1):
+                    total += 2 * max(np.int64(math.ceil((ts[q + 1] - ts[q]) * L / delta)), 1)
+    tri = np.empty(total, np.int64)
+    P = np.empty((total, 3), np.float64)
+    bary = np.empty((total, 3), np.float64)
+    s = 0
+    for f in range(m):  # pass 2: fill
+        k = 0
+        for c in range(1, 3):
+            if abs(N[f, c]) > abs(N[f, k]):
+                k = c
+        # the facet plane's direction of steepest rise along k, scaled to rise 1 along k
+        g0, g1, g2 = -N[f, k] * N[f, 0], -N[f, k] * N[f, 1], -N[f, k] * N[f, 2]
+        if k == 0:
+            g0 += 1.0
+        elif k == 1:
+            g1 += 1.0
+        else:
+            g2 += 1.0
+        gk = 1.0 - N[f, k] * N[f, k]
+        if gk <= 1e-12:
+            continue
+        zlo = min(T[f, 0, k], T[f, 1, k], T[f, 2, k])
+        zhi = max(T[f, 0, k], T[f, 1, k], T[f, 2, k])
+        for j in range(np.int64(math.ceil((zlo - origin[k]) / h)),
+                       np.int64(math.floor((zhi - origin[k]) / h)) + 1):
+            if not _crossing(T, f, k, origin[k] + j * h, seg, sb):
+                continue
+            L = math.sqrt((seg[1, 0] - seg[0, 0]) ** 2 + (seg[1, 1] - seg[0, 1]) ** 2
+                          + (seg[1, 2] - seg[0, 2]) ** 2)
+            ts = _cuts(seg, k, origin, h)
+            for q in range(len(ts) - 1):
+                n = max(np.int64(math.ceil((ts[q + 1] - ts[q]) * L / delta)), 1)
+                for i in range(n):
+                    t = ts[q] + (i + 0.5) / n * (ts[q + 1] - ts[q])
+                    for sign in (-1.0, 1.0):
+                        a = sign * nudge / gk
+                        for c in range(3):
+                            P[s, c] = seg[0, c] + t * (seg[1, c] - seg[0, c])
+                            bary[s, c] = sb[0, c] + t * (sb[1, c] - sb[0, c])
+                        P[s, 0] += a * g0
+                        P[s, 1] += a * g1
+                        P[s, 2] += a * g2
+                        tri[s] = f
+                        s += 1
+    return tri[:s], P[:s], bary[:s]
+
+
+@njit(nogil=True, cache=True)
 def edge_samples(T, n):
     """Points at ``t = (i + 1/2) / n`` along every edge, edge 0 of every triangle first, then
     edge 1, then edge 2 (the order of :func:`.voxelize.sample_edges`): ``tri, P, bary``."""

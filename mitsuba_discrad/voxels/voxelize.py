@@ -44,6 +44,8 @@ DEFAULT_RESOLUTION = 64  # the knee of the error/time curve on the Cornell box (
 DEFAULT_SUPERSAMPLE = 2
 SAMPLE_BATCH = 4_000_000
 SAMPLE_OFFSET = 0.5 - 0.0381966011250105  # 1/2 shifted by an irrational amount
+#: how far (in voxels, along the dominant axis) a crossing sample sits from the voxel face
+CROSSING_NUDGE = 1e-4
 
 
 @dataclass
@@ -253,7 +255,7 @@ def voxelize(scene: SceneModel, resolution: int | None = None, voxel_size: float
     delta = grid.h / supersample
     V, F, N, A, fshape, fface = _faces(scene)
     T = V[F]
-    tri, P, bary, w = _weighted_samples(T, N, A, grid.origin + 0.0, delta, progress)
+    tri, P, bary, w = _weighted_samples(T, N, A, grid.origin + 0.0, delta, progress, grid.h)
     S = len(scene.shapes)
     uniq, inv = _element_keys(grid, T, N, fshape, tri, P, S)
     ne = len(uniq)
@@ -283,18 +285,31 @@ def voxelize(scene: SceneModel, resolution: int | None = None, voxel_size: float
     return els
 
 
-def _weighted_samples(T, N, A, origin, delta, progress=None):
-    """Face and edge samples of every facet with the area each stands for: (tri, P, bary, w).
+def _weighted_samples(T, N, A, origin, delta, progress=None, h=None):
+    """Face, edge and crossing samples of every facet with the area each stands for:
+    (tri, P, bary, w).
 
     A scan-conversion sample covers ``delta^2 / |n_k|`` of its facet; edge samples are there for
-    occupancy (no 6-gaps between facets) and carry a token weight; a facet too small to get any
-    sample is represented by its centroid.  The weights are renormalised so that each facet's
-    samples sum to its exact area.
+    occupancy (no 6-gaps between facets) and so are the crossing samples on either side of each
+    voxel face of the dominant axis that a slanted facet crosses (``h``: the voxel size;
+    :func:`.voxel_kernels.crossing_samples`: the sliver beyond such a face may hold no face
+    sample, and a surface with no element there let lines through it: 0.3-0.8% of each wall's
+    light in Mitsuba's Cornell box, whose boxes are turned, went through a box's near face to
+    the back of its far one, at every resolution); both carry a token weight; a facet too small
+    to get any sample is represented by its centroid.  The weights are renormalised so that
+    each facet's samples sum to its exact area.
     """
     tri, P, bary = sample_faces(T, N, origin, delta)
     if progress:
         progress("voxelise", 0.5)
     etri, eP, ebary = sample_edges(T, delta)
+    if h is not None and len(T):
+        ctri, cP, cbary = voxel_kernels.crossing_samples(
+            np.ascontiguousarray(T, np.float64), np.ascontiguousarray(N, np.float64),
+            np.asarray(origin, np.float64), float(h), float(delta), CROSSING_NUDGE * float(h))
+        etri = np.concatenate([etri, ctri])
+        eP = np.concatenate([eP, cP])
+        ebary = np.concatenate([ebary, cbary])
     cos_k = np.abs(N).max(1)
     w = np.concatenate([delta**2 / cos_k[tri], 1e-3 * delta**2 / cos_k[etri]])
     tri = np.concatenate([tri, etri])
