@@ -39,6 +39,8 @@ SLOW = {
     "test_gather.py::test_cornell_box_gather_brightness_like_path": 3.5,
     "test_walkthrough.py::test_plot_step_writes_the_chart_and_the_verdict": 3.5,  # matplotlib
     "test_modes_report.py::test_tiny_ladder_real_values": 4.1,  # 15 s under load
+    "test_outside_batch2.py::test_outside_scene_like_path[instances]": 2.3,
+    "test_principled.py::test_metallic_principled_sphere_like_path": 1.8,
 }
 
 

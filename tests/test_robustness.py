@@ -148,8 +148,9 @@ MEDIUM = ('<medium type="homogeneous" id="fog"><rgb name="albedo" value="0.8"/>'
 #: with ``discrad render``'s defaults (direct light per pixel, one gather ray, denoised):
 #: 0.961 and 0.904, the light through the glass being the caustic photons' at 16 voxels),
 #: roughdielectric 0.928 (opaque to the radiosity: dark shadow),
-#: blendbsdf 1.001, mask 0.986, bumpmap 0.997, normalmap 1.009, principled 1.015,
-#: principledthin 0.997, pplastic 1.024 (the three through their diffuse stand-in), hair 0.988,
+#: blendbsdf 1.001, mask 0.986, bumpmap 0.997, normalmap 1.009, principled 1.001 (its lobes
+#: apart; 1.015 through the diffuse stand-in it had),
+#: principledthin 0.997, pplastic 1.024 (the two through their diffuse stand-in), hair 0.988,
 #: null 0.998 (passed by the shadow rays; 0.860 when they stopped at it), textured floor 0.977;
 #: obj 0.991, ply 0.997,
 #: serialized 0.997, rectangle 1.001, sphere 0.994, disk 1.004, cylinder 0.993, curves 1.000 /
@@ -178,7 +179,7 @@ CASES = {
     "normalmap": Case(_bsdf(f'<bsdf type="normalmap">{bitmap_texture("normalmap")}'
                             f'{DIFFUSE}</bsdf>'), tol=0.03, prepare=write_texture),
     "principled": Case(_bsdf('<bsdf type="principled"><float name="roughness" value="0.4"/>'
-                             '</bsdf>'), "warn", APART, tol=0.04),
+                             '</bsdf>'), tol=0.04),  # its own lobes apart: no warning
     "principledthin": Case(_bsdf('<bsdf type="principledthin"/>'), "warn", OPAQUE + ".*" + APART,
                            tol=0.04),
     "pplastic": Case(_bsdf('<bsdf type="pplastic"/>'), "warn", APART, tol=0.04),

@@ -32,7 +32,8 @@ light by photons, :mod:`..solve.caustics`; a ``conductor`` is a mirror for them,
 ``dielectric`` and a ``thindielectric`` refract and reflect with Mitsuba's Fresnel weights, a
 ``null`` surface passes them; with ``specular="off"`` a delta surface is black and opaque as
 before); *stand-in*: Mitsuba cannot sample the BSDF's lobes apart
-(:func:`splits_lobes`), so the hybrid renders the shape with :func:`render_bsdf`, warned:
+(:func:`splits_lobes`), so the hybrid renders the shape with :func:`render_bsdf`, warned
+(``principled`` too ignores the type mask, but :mod:`.principled` splits it exactly, unwarned):
 
 ===================  ========  =======================================  ============================
 BSDF                 class     radiosity (``rho``)                      traced by the hybrid
@@ -51,10 +52,11 @@ BSDF                 class     radiosity (``rho``)                      traced b
                                                                         nested by the opacity
 ``bumpmap``          nested's  the nested BSDF (no bump)                nested, bump at true uv
 ``normalmap``        nested's  the nested BSDF (no normal map)          nested, map at true uv
-``principled``       glossy    the whole albedo                         stand-in: diffuse of the
+``principled``       glossy    diffuse lobe scaled to whole albedo      its glossy lobes, apart
+                                                                        (:mod:`.principled`: exact)
+``principledthin``   glossy    the whole albedo, opaque                 stand-in: diffuse of the
                                                                         whole albedo (no highlight)
-``principledthin``   glossy    the whole albedo, opaque                 stand-in, as ``principled``
-``pplastic``         glossy    the whole albedo                         stand-in, as ``principled``
+``pplastic``         glossy    the whole albedo                         stand-in, as principledthin
 ``hair``             glossy    the whole albedo, opaque                 its glossy lobes
 ``measured``         glossy    the whole albedo                         the measured lobe
 ``null``             none      nothing (not voxelised; the direct       nothing (seen through)
@@ -319,7 +321,9 @@ def render_bsdf(bsdf, two_sided: bool, rho: np.ndarray):
 
     * ``mask``: a ``blendbsdf`` of ``null`` and the nested BSDF weighted by the opacity (the
       same BSDF, whose lobes Mitsuba samples apart);
-    * anything else (``principled``, ``principledthin``, ``pplastic``): a ``diffuse`` BSDF of
+    * ``principled`` (in ``twosided`` or not): the same BSDF, wrapped so that its diffuse lobe
+      and its glossy lobes are sampled apart (:func:`.principled.split_principled`: exact);
+    * anything else (``principledthin``, ``pplastic``): a ``diffuse`` BSDF of
       the whole albedo ``rho`` (the base colour texture, if it has one), two-sided as the shape:
       shaded from the radiosity like a diffuse surface, its highlights lost.
     """
@@ -332,6 +336,11 @@ def render_bsdf(bsdf, two_sided: bool, rho: np.ndarray):
     inner = bsdf
     while inner.class_name() == "TwoSidedBRDF" and "brdf_0" in children(inner):
         inner = children(inner)["brdf_0"]
+    if inner.class_name() == "Principled" and _one_sided_rule(bsdf):
+        from .principled import split_principled
+
+        split = split_principled(inner)
+        return mi.load_dict({"type": "twosided", "bsdf": split}) if inner is not bsdf else split
     base = next((t for k, t in children(inner).items()
                  if k in ("base_color", "diffuse_reflectance", "reflectance")
                  and isinstance(t, mi.Texture) and t.is_spatially_varying()), None)
@@ -373,7 +382,9 @@ def approximations(sid: str, bsdf, material: str, two_sided: bool, rho: np.ndarr
         notes.append("the radiosity treats it as opaque (the light through it is lost: its "
                      "shadow is dark, no caustics); the hybrid traces what the camera sees "
                      "through it")
-    if _leaf_class(bsdf) not in PLAIN_BSDFS and not splits_lobes(bsdf):
+    if _leaf_class(bsdf) == "Principled" and _one_sided_rule(bsdf):
+        proxy = render_bsdf(bsdf, two_sided, rho)  # exact: its lobes apart, no note
+    elif _leaf_class(bsdf) not in PLAIN_BSDFS and not splits_lobes(bsdf):
         proxy = render_bsdf(bsdf, two_sided, rho.mean(0) if len(rho) else rho)
         notes.append("Mitsuba cannot sample its lobes apart: the hybrid renders it as "
                      + ("a blend of its nested BSDF and a null one, by the opacity"
@@ -384,6 +395,16 @@ def approximations(sid: str, bsdf, material: str, two_sided: bool, rho: np.ndarr
         warnings.warn(f"shape {sid!r} ({bsdf.class_name()} BSDF): " + "; ".join(notes),
                       stacklevel=4)
     return proxy
+
+
+def _one_sided_rule(bsdf) -> bool:
+    """Whether ``bsdf`` is one BSDF, or ``twosided`` with the same BSDF on both sides."""
+    while bsdf.class_name() == "TwoSidedBRDF" and "brdf_0" in children(bsdf):
+        kids = children(bsdf)
+        if kids.get("brdf_1", kids["brdf_0"]) is not kids["brdf_0"]:
+            return False
+        bsdf = kids["brdf_0"]
+    return True
 
 
 def _leaf_class(bsdf) -> str:

@@ -59,6 +59,7 @@ def setup(mi_scene, p, n, U, box, own, offset: float) -> dict:
                                                    and _is_null(s.bsdf()) else 0)
     ctx["kind"] = (mi.UInt32(kind), dr.opaque(mi.UInt32, len(kind)))
     ctx["null"] = bool((kind & 2).any())
+    ctx["instances"] = any(s.class_name() == "Instance" for s in mi_scene.shapes())
     return ctx
 
 
@@ -164,25 +165,38 @@ def _trace(ctx: dict, ray, near=None, to=None, it=None, weight=None, active=True
     mi_scene, passthrough = ctx["scene"], ctx["null"]
     env = weight is not None and mi_scene.environment() is not None
 
-    def hit(ray, active):
-        pi = mi_scene.ray_intersect_preliminary(ray, coherent=False, active=active)
-        valid = pi.is_valid()
-        sid = dr.reinterpret_array(mi.UInt32, pi.shape)
+    def classify(valid, t, shape, active):
+        sid = dr.reinterpret_array(mi.UInt32, shape)
         kind = dr.gather(mi.UInt32, ctx["kind"][0], sid, valid & (sid < ctx["kind"][1]))
-        need = mi.Bool(False) if near is None else valid & near(pi.t, pi.shape)
+        need = mi.Bool(False) if near is None else valid & near(t, shape)
         nul = valid & ((kind & 2) != 0)
         if passthrough:
             need |= nul
+        em = None
         if weight is not None:
             em = active & ((valid & ((kind & 1) != 0)) | (~valid if env else False))
             need |= em
-        si = pi.compute_surface_interaction(ray, flags, active & need)
+        return need, nul, em
+
+    def hit(ray, active):
+        pi = mi_scene.ray_intersect_preliminary(ray, coherent=False, active=active)
+        valid = pi.is_valid()
+        need, nul, em = classify(valid, pi.t, pi.shape, active)
+        # a preliminary hit on an instance names no shape (pi.shape is null): the surface
+        # interaction gives the shapegroup's shape, for the own-surface test and the kind
+        inst = (valid & (dr.reinterpret_array(mi.UInt32, pi.instance) != 0)
+                if ctx["instances"] else mi.Bool(False))
+        si = pi.compute_surface_interaction(ray, flags, active & (need | inst))
+        shape = pi.shape
+        if ctx["instances"]:
+            shape = dr.select(inst, si.shape, pi.shape)
+            _, nul, em = classify(valid, pi.t, shape, active)
         Le = mi.Color3f(0.0)
         if weight is not None:
             Le = si.emitter(mi_scene, em).eval(si, em)
             ds = mi.DirectionSample3f(mi_scene, si, it)
             Le = dr.select(em, Le * weight(mi_scene.pdf_emitter_direction(it, ds, em)), 0.0)
-        return (valid, pi.t, si.n, pi.shape), si, nul, Le
+        return (valid, pi.t, si.n, shape), si, nul, Le
 
     h, si, nul, Le = hit(ray, mi.Bool(active))
     if not passthrough:
