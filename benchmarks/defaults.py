@@ -79,7 +79,7 @@ def run_scene(name: str, args) -> dict:
         solve_at(model, res)  # warm-up: kernels compiled once per process
         sol, solve_s = solve_at(model, res)
         scene = substitute(model, sol)
-        for direct, gather, spp, dn in CONFIGS:
+        for direct, gather, spp, dn in ([] if args.blend_only else CONFIGS):
             img, secs = rm.hybrid_run(model, scene, sol, direct, gather, spp, dn)
             rec = dict(rm.metrics(img, ref, None), seconds=secs)
             rec.update(rm.equal_time(rec, ladders, solve_s))
@@ -88,25 +88,27 @@ def run_scene(name: str, args) -> dict:
             out["runs"].append(rec)
             _log(rec, res, direct, gather, spp, dn, solve_s, secs)
         # discrad render's own pipeline: two halves, OIDN, the blend (render/denoise.py)
-        img, secs = cli_render(model, sol)
-        rec = dict(rm.metrics(img, ref, None), seconds=secs)
-        rec.update(rm.equal_time(rec, ladders, solve_s))
-        rec.update(resolution=res, solve_seconds=solve_s, direct=DEFAULT_DIRECT,
-                   gather=DEFAULT_GATHER, spp=DEFAULT_SPP, denoise="blend")
-        out["runs"].append(rec)
-        _log(rec, res, DEFAULT_DIRECT, DEFAULT_GATHER, DEFAULT_SPP, "blend", solve_s, secs)
+        for spp in args.blend_spp:
+            img, secs = cli_render(model, sol, spp)
+            rec = dict(rm.metrics(img, ref, None), seconds=secs)
+            rec.update(rm.equal_time(rec, ladders, solve_s))
+            rec.update(resolution=res, solve_seconds=solve_s, direct=DEFAULT_DIRECT,
+                       gather=DEFAULT_GATHER, spp=spp, denoise="blend")
+            out["runs"].append(rec)
+            _log(rec, res, DEFAULT_DIRECT, DEFAULT_GATHER, spp, "blend", solve_s, secs)
     return out
 
 
-def cli_render(model, sol):
-    """``discrad render``'s defaults in process, warm: the still as two halves, OIDN with the
-    AOVs, the blend; (image, seconds of all of it)."""
+def cli_render(model, sol, spp: int = DEFAULT_SPP):
+    """``discrad render``'s defaults in process, warm (``spp``: its default, or another count
+    for the ``--blend-spp`` rows): the still as two halves, OIDN with the AOVs, the blend;
+    (image, seconds of all of it)."""
     kw = dict(direct=DEFAULT_DIRECT, gather=DEFAULT_GATHER, halves=True)
-    render_solution(model, sol, "discrad", DEFAULT_SPP, rm.RES, seed=rm.SEED + 7, **kw)
+    render_solution(model, sol, "discrad", spp, rm.RES, seed=rm.SEED + 7, **kw)
     t0 = time.perf_counter()
-    r = render_solution(model, sol, "discrad", DEFAULT_SPP, rm.RES, seed=rm.SEED, **kw)
-    sensor = make_sensor(model.mi_scene, rm.RES, DEFAULT_SPP, rm.SEED)
-    d = denoise_still(r["scene"], sensor, r["image"], DEFAULT_SPP, rm.SEED, halves=r["halves"])
+    r = render_solution(model, sol, "discrad", spp, rm.RES, seed=rm.SEED, **kw)
+    sensor = make_sensor(model.mi_scene, rm.RES, spp, rm.SEED)
+    d = denoise_still(r["scene"], sensor, r["image"], spp, rm.SEED, halves=r["halves"])
     return d["image"], time.perf_counter() - t0
 
 
@@ -142,6 +144,10 @@ def main(argv=None):
     ap.add_argument("--scenes", nargs="*", default=["cornell-box", "room"])
     ap.add_argument("--resolutions", nargs="*", type=int, default=[24, 32, 48, 64])
     ap.add_argument("--ref-samples", type=float, default=2.0**27)
+    ap.add_argument("--blend-spp", nargs="*", type=int, default=[DEFAULT_SPP],
+                    help="spp of the discrad render pipeline rows (default: its default spp)")
+    ap.add_argument("--blend-only", action="store_true",
+                    help="only the discrad render pipeline rows, not CONFIGS")
     ap.add_argument("--out", default=str(DEFAULT_OUT))
     args = ap.parse_args(argv)
     scenes = {name: run_scene(name, args) for name in args.scenes}

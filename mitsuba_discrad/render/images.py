@@ -20,13 +20,16 @@ INTEGRATORS = {"discrad": "discrad", "preview": "discrad_preview", "path": "path
 DIRECT_LIGHT = ("radiosity", "render")
 #: ``discrad render``'s defaults for the hybrid, chosen by measurement (benchmarks/defaults.py,
 #: 256x256, the default solve, against path + OIDN at equal time: direct light per pixel, four
-#: final-gather rays, 64 spp, denoised when pyoidn is installed; with the solve now 1.2 s,
-#: results/defaults.json: gather 4 gives 1.00x on the Cornell box and 1.98x on the room through
-#: discrad render's own pipeline, where gather 1 gave 0.70x and 1.78x,
-#: results/defaults-gather1.json); the preview's spp
+#: final-gather rays, 128 spp, denoised when pyoidn is installed; with the solve now 1.2 s,
+#: results/defaults.json: gather 4 gave 1.00x on the Cornell box and 1.98x on the room through
+#: discrad render's own pipeline at 64 spp, where gather 1 gave 0.70x and 1.78x,
+#: results/defaults-gather1.json; then, in one run, 64 / 128 / 256 spp gave 0.96x / 1.38x /
+#: 1.67x on the Cornell box and 2.13x / 2.24x / 2.52x on the room: the denoised path tracer's
+#: error flattens with its spp, the hybrid's keeps falling, and 128 spp keeps a Cornell-box still
+#: near 4 s, under path's 256-spp image); the preview's spp
 DEFAULT_DIRECT = "render"
 DEFAULT_GATHER = 4
-DEFAULT_SPP = 64
+DEFAULT_SPP = 128
 PREVIEW_SPP = 16
 #: ``discrad flythrough``'s hybrid defaults (a walkthrough: many frames from one solve): the
 #: radiosity's light as is, 64 spp, no per-frame denoiser (reports/figure-walkthrough: cheaper

@@ -117,6 +117,19 @@ class Result:
     caustic_photons: CausticPhotons | None = None
     #: :func:`.quality.error_estimate` (estimated relative error per shape), when asked for
     error_estimate: dict | None = None
+    #: ``(L, transport, T.gather(L - E))`` once computed (:meth:`_reflected`)
+    _reflected_cache: tuple | None = field(default=None, repr=False, compare=False)
+
+    def _reflected(self) -> np.ndarray:
+        """``T.gather(L - E)``, the reflected light gathered (footprint included), (n, 3):
+        computed once for the current ``L`` and transport (:attr:`Lin` and :attr:`Lin_ind`
+        share it; the display asks for both several times)."""
+        c = self._reflected_cache
+        if c is None or c[0] is not self.solve.L or c[1] is not self.transport:
+            c = (self.solve.L, self.transport,
+                 self.transport.gather(self.solve.L - self.elements.E))
+            self._reflected_cache = c
+        return c[2]
 
     @property
     def L(self) -> np.ndarray:
@@ -128,10 +141,10 @@ class Result:
 
         ``L = E + rho * Lin``; the integrators multiply it by the BSDF's diffuse weight.
         """
-        T, E = self.transport, self.elements.E
+        T = self.transport
         Hc = 0.0 if self.H_caustic is None else self.H_caustic
         if self.H is not None:
-            return T.gather(self.L - E) + self.H + Hc
+            return self._reflected() + self.H + Hc
         return T.gather(self.L) + T.environment(self.L_env) + Hc
 
     @property
@@ -146,8 +159,8 @@ class Result:
         The caustic part ``H_caustic`` is in it too: emitter sampling with shadow rays cannot
         find light through or off specular surfaces.
         """
-        ind = self.transport.gather(self.L - self.elements.E)
-        return ind if self.H_caustic is None else ind + self.H_caustic
+        ind = self._reflected()
+        return ind.copy() if self.H_caustic is None else ind + self.H_caustic
 
     @property
     def Lin_spec(self) -> np.ndarray:
