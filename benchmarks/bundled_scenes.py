@@ -61,7 +61,7 @@ from mitsuba_discrad.files import write_json  # noqa: E402
 from mitsuba_discrad.render.denoise import denoiser_available  # noqa: E402
 from mitsuba_discrad.render.images import (  # noqa: E402
     DEFAULT_DIRECT,
-    DEFAULT_GATHER,
+    GATHER_AUTO,
     integrator_dict,
     make_sensor,
     render_image,
@@ -218,8 +218,10 @@ def main(argv=None):
                     "results not written unless --out is given.")
     ap.add_argument("--direct", default=DEFAULT_DIRECT, help="The hybrid's direct light "
                     f"(radiosity | render; default: discrad render's, {DEFAULT_DIRECT}).")
-    ap.add_argument("--gather", type=int, default=DEFAULT_GATHER,
-                    help=f"Final-gather rays (default: discrad render's, {DEFAULT_GATHER}).")
+    ap.add_argument("--gather", type=lambda x: x if x == GATHER_AUTO else int(x),
+                    default=GATHER_AUTO,
+                    help="Final-gather rays (default: discrad render's, auto: chosen from "
+                    "each solution).")
     ap.add_argument("--denoise", action=argparse.BooleanOptionalAction, default=None,
                     help="Denoise the hybrid's still (default: as discrad render, when pyoidn "
                     "is installed).")

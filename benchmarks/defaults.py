@@ -47,6 +47,7 @@ from mitsuba_discrad.render.images import (  # noqa: E402
     DEFAULT_DIRECT,
     DEFAULT_GATHER,
     DEFAULT_SPP,
+    GATHER_AUTO,
     make_sensor,
     render_solution,
 )
@@ -103,7 +104,7 @@ def cli_render(model, sol, spp: int = DEFAULT_SPP):
     """``discrad render``'s defaults in process, warm (``spp``: its default, or another count
     for the ``--blend-spp`` rows): the still as two halves, OIDN with the AOVs, the blend;
     (image, seconds of all of it)."""
-    kw = dict(direct=DEFAULT_DIRECT, gather=DEFAULT_GATHER, halves=True)
+    kw = dict(direct=DEFAULT_DIRECT, gather=GATHER_AUTO, halves=True)
     render_solution(model, sol, "discrad", spp, rm.RES, seed=rm.SEED + 7, **kw)
     t0 = time.perf_counter()
     r = render_solution(model, sol, "discrad", spp, rm.RES, seed=rm.SEED, **kw)

@@ -20,7 +20,8 @@ What it computes at 256x256 (the metrics, references and ladders are :mod:`rende
 * the reference: Mitsuba ``path``, 2^27 samples (2048 spp) by default, its own noise stated and
   subtracted;
 * the hybrid with the defaults a user gets (``discrad solve`` + ``discrad render``: ``Params()``,
-  ``MeshParams()``, ``render/images.py``'s ``DEFAULT_DIRECT``, ``DEFAULT_GATHER``,
+  ``MeshParams()``, ``render/images.py``'s ``DEFAULT_DIRECT``, ``GATHER_AUTO`` (the rays
+  ``auto_gather`` chooses from the solution; four as a second row),
   ``DEFAULT_SPP``, denoised by OIDN), one gather ray with and without the denoiser, and
   ``direct=radiosity`` (the traced glossy lobe with no light sampling: the
   fireflies of issue 12); solve + render wall time (warm);
@@ -45,7 +46,12 @@ import render_modes as rm  # noqa: E402
 
 from mitsuba_discrad import load_scene  # noqa: E402
 from mitsuba_discrad.files import write_json  # noqa: E402
-from mitsuba_discrad.render.images import DEFAULT_DIRECT, DEFAULT_GATHER, DEFAULT_SPP  # noqa: E402
+from mitsuba_discrad.render.images import (  # noqa: E402
+    DEFAULT_DIRECT,
+    DEFAULT_SPP,
+    GATHER_AUTO,
+    resolve_gather,
+)
 from mitsuba_discrad.solution.binding import substitute  # noqa: E402
 
 DEFAULT_OUT = ROOT / "benchmarks" / "results" / "glossy_plates.json"
@@ -53,7 +59,8 @@ ALPHAS = (0.01, 0.03, 0.08, 0.2)
 RADII = (0.01, 0.03, 0.1, 0.3)
 COLOURS = ((1.0, 0.35, 0.3), (0.35, 1.0, 0.35), (0.35, 0.5, 1.0), (1.0, 0.9, 0.5))
 #: (direct, gather, spp, denoise): the defaults first
-CONFIGS = [(DEFAULT_DIRECT, DEFAULT_GATHER, DEFAULT_SPP, True), ("render", 1, 64, True),
+CONFIGS = [(DEFAULT_DIRECT, GATHER_AUTO, DEFAULT_SPP, True), ("render", 4, DEFAULT_SPP, True),
+           ("render", 1, 64, True),
            ("render", 1, 64, False), ("radiosity", 0, 64, False)]
 
 
@@ -122,6 +129,7 @@ def main(argv=None):
     scene = substitute(model, sol)
     runs = []
     for direct, gather, spp, dn in CONFIGS:
+        gather = resolve_gather(gather, sol)
         img, secs = rm.hybrid_run(model, scene, sol, direct, gather, spp, dn)
         rec = dict(rm.metrics(img, ref, None), seconds=secs)
         rec.update(rm.equal_time(rec, ladders, solve_s))

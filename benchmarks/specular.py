@@ -32,7 +32,7 @@ import render_modes as rm  # noqa: E402
 from mitsuba_discrad import load_scene  # noqa: E402
 from mitsuba_discrad.display.meshes import MeshParams, display_meshes  # noqa: E402
 from mitsuba_discrad.files import write_json  # noqa: E402
-from mitsuba_discrad.render.images import DEFAULT_DIRECT, DEFAULT_GATHER  # noqa: E402
+from mitsuba_discrad.render.images import DEFAULT_DIRECT, GATHER_AUTO, resolve_gather  # noqa: E402
 from mitsuba_discrad.solution.binding import substitute  # noqa: E402
 from mitsuba_discrad.solution.format import Solution  # noqa: E402
 from mitsuba_discrad.solve.pipeline import Params, solve_scene  # noqa: E402
@@ -41,7 +41,7 @@ SCENE = "cornell-box-specular"
 RES = (128, 128)
 PATH_SPP = (64, 256, 1024, 4096)
 #: (label, direct, gather, spp, denoise)
-CONFIGS = [("defaults", DEFAULT_DIRECT, DEFAULT_GATHER, 64, True),
+CONFIGS = [("defaults", DEFAULT_DIRECT, GATHER_AUTO, 64, True),
            ("radiosity light", "radiosity", 0, 64, False)]
 
 
@@ -68,6 +68,7 @@ def main():
         sol, solve_s = solve(model, specular)
         scene = substitute(model, sol)
         for label, direct, gather, spp, dn in CONFIGS:
+            gather = resolve_gather(gather, sol)
             img, secs = rm.hybrid_run(model, scene, sol, direct, gather, spp, dn)
             rec = dict(rm.metrics(img, ref, None), seconds=secs)
             rec.update(rm.equal_time(rec, ladders, solve_s))

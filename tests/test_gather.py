@@ -213,7 +213,8 @@ def sol_dir(tmp_path_factory):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--gather", "-1"], "--gather must be >= 0"),
+    (["--gather", "-1"], "--gather must be 'auto' or an integer >= 0"),
+    (["--gather", "many"], "--gather must be 'auto' or an integer >= 0"),
     (["--gather", "2", "--integrator", "preview"], "--gather needs --integrator discrad"),
     (["--time", "0"], "--time must be a number of seconds > 0"),
     (["--time", "nan"], "--time must be a number of seconds > 0"),
@@ -255,3 +256,19 @@ def test_compare_method_passes_render_direct_and_gather():
     spec["render_direct"] = "bogus"
     with pytest.raises(ParameterError, match="direct"):
         run_spec(model, spec, (16, 16))
+
+
+def test_auto_gather_follows_the_indirect_share(monkeypatch):
+    """``--gather auto``: ``round(4 s / (1 - s))`` rays in 1..4 from the indirect share ``s``
+    of the solution's reflected light.  Measured ``s`` at resolution 16: Cornell box 0.49 (four
+    rays), the plates 0.0 (all their light is direct: one ray)."""
+    from mitsuba_discrad.render import gather_rule as G
+
+    box = _solution(load_scene("cornell-box"), 16)
+    assert 0.35 < G.indirect_share(box) < 0.65
+    assert G.auto_gather(box) == 4
+    plates = _solution(load_scene("plates"), 16)
+    assert G.indirect_share(plates) < 0.05 and G.auto_gather(plates) == 1
+    for s, n in ((0.0, 1), (0.1, 1), (0.3, 2), (0.4, 3), (0.5, 4), (0.95, 4), (1.0, 4)):
+        monkeypatch.setattr(G, "indirect_share", lambda sol, s=s: s)
+        assert G.auto_gather(box) == n, (s, n)

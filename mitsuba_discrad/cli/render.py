@@ -14,6 +14,7 @@ from ..render.images import (
     DEFAULT_GATHER,
     DEFAULT_SPP,
     DIRECT_LIGHT,
+    GATHER_AUTO,
     PREVIEW_SPP,
     WALK_DIRECT,
     WALK_GATHER,
@@ -41,10 +42,12 @@ MIN_DENOISE_SIZE = 16
 @click.option("--direct", type=click.Choice(DIRECT_LIGHT), default=DEFAULT_DIRECT,
               show_default=True, help="Hybrid: direct light from the radiosity, or rendered per "
               "pixel (emitter sampling + MIS; the radiosity gives the indirect light).")
-@click.option("--gather", type=int, default=DEFAULT_GATHER, show_default=True,
+@click.option("--gather", default=GATHER_AUTO, show_default=True,
               help="Hybrid: final-gather "
               "rays per camera-visible diffuse point (0: none: the point's own interpolated "
-              "radiance; N: the radiosity is looked up where the rays land).")
+              "radiance; N: the radiosity is looked up where the rays land; auto: from the "
+              f"indirect share s of the solution's light, round({DEFAULT_GATHER} s / (1 - s)) "
+              f"in 1..{DEFAULT_GATHER}).")
 @click.option("--denoise/--no-denoise", default=None, help="Denoise the still with Intel Open "
               "Image Denoise (pyoidn), guided by albedo and normal AOVs of the rendered scene "
               "(default: the hybrid's still is denoised when pyoidn is installed and the film "
@@ -71,10 +74,9 @@ def render(ctx, scene, sol_dir, integrator, spp, res, facets, max_depth, direct,
         spp = DEFAULT_SPP if hybrid else PREVIEW_SPP
     if spp < 1:
         raise UserError(f"--spp must be >= 1, got {spp}")
-    if gather < 0:
-        raise UserError(f"--gather must be >= 0, got {gather}")
+    gather = _gather_value(gather)
     explicit = ctx.get_parameter_source("gather") == click.core.ParameterSource.COMMANDLINE
-    if gather and not hybrid and explicit:
+    if gather != 0 and not hybrid and explicit:
         raise UserError(f"--gather needs --integrator discrad, got {integrator}")
     if time_budget is not None:
         if not time_budget > 0 or time_budget == float("inf"):
@@ -113,7 +115,7 @@ def render(ctx, scene, sol_dir, integrator, spp, res, facets, max_depth, direct,
     seconds = command_seconds(seconds, t0, write=time.perf_counter() - t_write)
     seconds.pop("solve_total", None)
     info = {"integrator": integrator, "spp": spp, "resolution": r["resolution"],
-            "direct": direct if hybrid else None, "gather": gather if hybrid else None,
+            "direct": direct if hybrid else None, "gather": r["gather"] if hybrid else None,
             "denoised": denoise, "seconds": seconds,
             "mean": r["image"].reshape(-1, 3).mean(0).tolist(), "files": files}
     if time_budget is not None:
@@ -123,8 +125,10 @@ def render(ctx, scene, sol_dir, integrator, spp, res, facets, max_depth, direct,
     def human(o):
         dn = (f" + AOVs {o['seconds']['aovs']:.2f}s + denoise {o['seconds']['denoise']:.2f}s"
               if o["denoised"] else "")
-        click.echo(f"{o['integrator']}: {o['resolution'][0]}x{o['resolution'][1]}, {o['spp']} spp, "
-                   f"render {o['seconds']['render']:.2f}s{dn} -> {o['files']['exr']}")
+        g = f"gather {o['gather']}, " if o["gather"] is not None else ""
+        click.echo(f"{o['integrator']}: {o['resolution'][0]}x{o['resolution'][1]}, "
+                   f"{o['spp']} spp, {g}render {o['seconds']['render']:.2f}s{dn} -> "
+                   f"{o['files']['exr']}")
 
     emit(info, as_json, human)
 
@@ -218,3 +222,16 @@ def export_cmd(sol_dir, fmt, exposure, out, as_json):
     info = export(sol_dir, out, fmt, exposure)
     emit(info, as_json, lambda o: click.echo(
         f"{o['format']}: {o['vertices']} vertices, {o['faces']} faces -> {o['file']}"))
+
+
+def _gather_value(gather):
+    """``--gather``: ``auto`` or an integer >= 0 (one ``error:`` line otherwise)."""
+    if gather == GATHER_AUTO:
+        return gather
+    try:
+        n = int(gather)
+    except (TypeError, ValueError):
+        raise UserError(f"--gather must be 'auto' or an integer >= 0, got {gather!r}") from None
+    if n < 0:
+        raise UserError(f"--gather must be 'auto' or an integer >= 0, got {gather}")
+    return n

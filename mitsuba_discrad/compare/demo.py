@@ -78,7 +78,7 @@ def render_hybrid(model, sol, spp: int, size, progress=None) -> dict:
 
     prog = progress or _Silent()
     prog.stage("hybrid render", 1)
-    kw = {"direct": R.DEFAULT_DIRECT, "gather": R.DEFAULT_GATHER}
+    kw = {"direct": R.DEFAULT_DIRECT, "gather": R.GATHER_AUTO}
     R.render_solution(model, sol, "discrad", 1, (16, 16), **kw)  # JIT warm-up
     hyb = R.render_solution(model, sol, "discrad", spp, size, **kw)
     if denoiser_available():

@@ -13,22 +13,23 @@ import numpy as np
 
 from ..errors import DiscradError, ParameterError
 from ..files import read_exr, write_exr  # noqa: F401  (read_exr: part of this module's API)
+from .gather_rule import GATHER_AUTO, auto_gather, indirect_share, resolve_gather  # noqa: F401
 
 INTEGRATORS = {"discrad": "discrad", "preview": "discrad_preview", "path": "path"}
 #: The hybrid's ``direct`` parameter: the direct light from the radiosity (``vertex_Lin``), or
 #: rendered per pixel by emitter sampling + MIS, the radiosity giving the indirect light only.
 DIRECT_LIGHT = ("radiosity", "render")
 #: ``discrad render``'s defaults for the hybrid, chosen by measurement (benchmarks/defaults.py,
-#: 256x256, the default solve, against path + OIDN at equal time: direct light per pixel, four
-#: final-gather rays, 128 spp, denoised when pyoidn is installed; with the solve now 1.2 s,
-#: results/defaults.json: gather 4 gave 1.00x on the Cornell box and 1.98x on the room through
-#: discrad render's own pipeline at 64 spp, where gather 1 gave 0.70x and 1.78x,
-#: results/defaults-gather1.json; then, in one run, 64 / 128 / 256 spp gave 0.96x / 1.38x /
-#: 1.67x on the Cornell box and 2.13x / 2.24x / 2.52x on the room: the denoised path tracer's
-#: error flattens with its spp, the hybrid's keeps falling, and 128 spp keeps a Cornell-box still
-#: near 4 s, under path's 256-spp image); the preview's spp
+#: 256x256, the default solve, discrad render's own pipeline against path + OIDN at equal time):
+#: direct light per pixel; final-gather rays from the solution's indirect share, at most four
+#: (:func:`.gather_rule.auto_gather`: four on the Cornell box and the room, one where the light
+#: is nearly all direct); 128 spp; denoised when pyoidn is installed.  In one run
+#: (results/defaults.json) 64 / 128 / 256 spp gave 1.03x / 1.41x / 1.35x on the Cornell box and
+#: 2.00x / 2.02x / 2.25x on the room (the denoised path tracer's error flattens with its spp, the
+#: hybrid's keeps falling; 128 spp keeps a Cornell-box still under path's 256-spp image); gather
+#: 1 at 64 spp gave 0.98x and 1.71x.  The preview's spp
 DEFAULT_DIRECT = "render"
-DEFAULT_GATHER = 4
+DEFAULT_GATHER = 4  # the most rays of ``--gather auto`` (:func:`.gather_rule.auto_gather`)
 DEFAULT_SPP = 128
 PREVIEW_SPP = 16
 #: ``discrad flythrough``'s hybrid defaults (a walkthrough: many frames from one solve): the
@@ -281,11 +282,12 @@ def render_solution(scene_model, solution, kind: str = "discrad", spp: int = 16,
     read or written) or a solution directory.  ``direct``: the hybrid's (:data:`DIRECT_LIGHT`);
     ``render`` needs a solution with the indirect incident radiance (written since it exists),
     and so does a gather.  ``gather``: the hybrid's final gather (rays per camera-visible
-    diffuse hit; 0 or None: none); its short-ray length ``gather_min_distance`` defaults to
-    :data:`GATHER_MIN_VOXELS` voxels of the solution (:func:`gather_cutoff`; 0 turns the
-    rule off); ``gather_glossy``: see :data:`GATHER_GLOSSY`.  ``time_budget`` (seconds, from
-    the call to the image): ``spp`` is ignored and chosen by :func:`fit_budget` (``extra_cost``:
-    its callable for what follows the render, e.g. denoising); the result then has ``budget``.
+    diffuse hit; 0 or None: none; :data:`GATHER_AUTO`: :func:`auto_gather`); its short-ray
+    length ``gather_min_distance`` defaults to :data:`GATHER_MIN_VOXELS` voxels of the
+    solution (:func:`gather_cutoff`; 0 turns the rule off); ``gather_glossy``: see
+    :data:`GATHER_GLOSSY`.  ``time_budget`` (seconds, from the call to the image): ``spp`` is
+    ignored and chosen by :func:`fit_budget` (``extra_cost``: its callable for what follows
+    the render, e.g. denoising); the result then has ``budget``.
     ``halves`` (and ``spp >= 2``): the ``spp`` are rendered as two independent halves (seeds
     ``seed`` and ``seed + HALF_SEED_OFFSET``, :func:`split_spp`
     samples, or the counts the scene's sampler rounds them to, which ``halves`` records),
@@ -298,13 +300,18 @@ def render_solution(scene_model, solution, kind: str = "discrad", spp: int = 16,
         ``direct="render"`` or ``gather`` with a solution written before it (no ``Lin_ind``),
         or a bad ``gather``, ``gather_min_distance``, ``gather_glossy``.
 
-    Returns ``{"image", "seconds": {"load", "render"}, "spp", "resolution", "scene"}``
-    (``scene``: the substituted Mitsuba scene that was rendered).
+    Returns ``{"image", "seconds": {"load", "render"}, "spp", "resolution", "scene", "gather"}``
+    (``scene``: the substituted Mitsuba scene that was rendered; ``gather``: the rays used).
     """
     from ..solution.binding import substitute
     from ..solution.format import as_solution
 
     t0 = time.perf_counter()
+    if kind == "discrad" and gather == GATHER_AUTO:
+        solution = as_solution(solution, scene=scene_model)
+        gather = auto_gather(solution)
+    elif gather == GATHER_AUTO:
+        gather = None
     if kind == "discrad" and (direct == "render" or gather):
         solution = as_solution(solution, scene=scene_model)
         check_indirect(solution, "direct" if direct == "render" else "gather")
@@ -327,7 +334,7 @@ def render_solution(scene_model, solution, kind: str = "discrad", spp: int = 16,
     else:
         img, secs = parts["image"], parts["seconds"]
     out = {"image": img, "seconds": {"load": load, "render": secs}, "spp": spp,
-           "resolution": [img.shape[1], img.shape[0]], "scene": scene}
+           "resolution": [img.shape[1], img.shape[0]], "scene": scene, "gather": gather}
     if parts is not None:
         out["halves"] = parts["halves"]
     if budget is not None:

@@ -81,9 +81,9 @@ def modes(spp: int | None = None) -> list[dict]:
     out = []
     for label, direct, gather, dn in MODES:
         if direct is None:
-            direct, gather, dn = R.DEFAULT_DIRECT, R.DEFAULT_GATHER, bool(denoiser_available())
+            direct, gather, dn = R.DEFAULT_DIRECT, R.GATHER_AUTO, bool(denoiser_available())
             label = f"defaults ({direct} g{gather}{', OIDN' if dn else ''})"
-        out.append({"label": label, "direct": direct, "gather": int(gather), "denoise": dn,
+        out.append({"label": label, "direct": direct, "gather": gather, "denoise": dn,
                     "spp": int(spp or R.DEFAULT_SPP), "default": label.startswith("defaults")})
     return out
 
@@ -148,6 +148,9 @@ def compute_blotches(out: Path, cfg: dict, base: dict) -> dict:
     scene = substitute(model, sol)
     runs = []
     for m in modes(cfg.get("spp")):
+        m["gather"] = int(R.resolve_gather(m["gather"], sol))
+        if m["default"]:
+            m["label"] = m["label"].replace(f"g{R.GATHER_AUTO}", f"g{m['gather']}")
         if m["direct"] == "render" or m["gather"]:
             R.check_indirect(sol, "direct" if m["direct"] == "render" else "gather")
         integ = R.integrator_dict("discrad", direct=m["direct"], gather=m["gather"],

@@ -135,7 +135,7 @@ def _hybrid(model, sol, res, mode: str, cfg: dict) -> tuple:
     if mode == "radiosity":
         direct, gather, spp, dn = "radiosity", 0, cfg["spp"], False
     else:
-        direct, gather, spp = R.DEFAULT_DIRECT, R.DEFAULT_GATHER, R.DEFAULT_SPP
+        direct, gather, spp = R.DEFAULT_DIRECT, R.auto_gather(sol), R.DEFAULT_SPP
         dn = denoiser_available()
     scene = substitute(model, sol)
     integ = R.integrator_dict("discrad", direct=direct, gather=gather,

@@ -53,7 +53,7 @@ def render_defaults() -> dict:
     from ...render import images as R
     from ...render.denoise import denoiser_available
 
-    return {"spp": R.DEFAULT_SPP, "direct": R.DEFAULT_DIRECT, "gather": R.DEFAULT_GATHER,
+    return {"spp": R.DEFAULT_SPP, "direct": R.DEFAULT_DIRECT, "gather": R.GATHER_AUTO,
             "denoise": bool(denoiser_available())}
 
 
@@ -169,7 +169,7 @@ def _hybrid(model, sol, h: dict) -> tuple:
     from ...render.denoise import denoise_still
     from ...solution.binding import substitute
 
-    gather = int(h["gather"])
+    gather = int(R.resolve_gather(h["gather"], sol))
     if h["direct"] == "render" or gather:
         R.check_indirect(sol, "direct" if h["direct"] == "render" else "gather")
     integ = R.integrator_dict("discrad", direct=h["direct"], gather=gather,
