@@ -6,6 +6,7 @@ from __future__ import annotations
 import click
 import numpy as np
 
+from ..render.images import DEFAULT_SPP
 from .app import Progress, emit
 from .options import json_option
 
@@ -35,7 +36,8 @@ def _human(o: dict) -> None:
               type=click.Path(file_okay=False))
 @click.option("--resolution", type=int, default=None, help="Voxel resolution (default: solver's).")
 @click.option("--res", default="256x256", show_default=True, metavar="WxH", help="Image size.")
-@click.option("--spp", type=int, default=64, show_default=True, help="Hybrid samples per pixel.")
+@click.option("--spp", type=int, default=DEFAULT_SPP, show_default=True,
+              help="Hybrid samples per pixel (discrad render's default).")
 @click.option("--reference-spp", type=int, default=1024, show_default=True,
               help="Samples per pixel of the path-traced reference image.")
 @click.option("--reference-samples", type=int, default=1 << 18, show_default=True,

@@ -160,7 +160,7 @@ def shape_table(result, ref: dict) -> list[dict]:
     return rows
 
 
-def run_demo(out_dir, *, resolution: int | None = None, size=(256, 256), spp: int = 64,
+def run_demo(out_dir, *, resolution: int | None = None, size=(256, 256), spp: int = 128,
              reference_spp: int = 1024, reference_samples: int = 1 << 18,
              progress=None) -> dict:
     """The whole demo into ``out_dir``; returns what ``demo.json`` holds.
