@@ -21,6 +21,16 @@ import numpy as np
 from numba import njit
 
 
+@njit(nogil=True, cache=True)
+def _dominant_axis(N, f):
+    """The axis of facet ``f``'s largest normal component (the first of equal ones)."""
+    k = 0
+    for c in range(1, 3):
+        if abs(N[f, c]) > abs(N[f, k]):
+            k = c
+    return k
+
+
 @njit(nogil=True, cache=True, error_model="numpy")  # x / 0: inf or nan, as numpy
 def face_samples(T, N, origin, delta, o, batch):
     """Scan conversion of triangles ``T`` (m, 3, 3) with unit normals ``N`` in their dominant
@@ -37,10 +47,7 @@ def face_samples(T, N, origin, delta, o, batch):
     s = 0
     eps = -1e-9
     for f in range(m):
-        k = 0
-        for c in range(1, 3):
-            if abs(N[f, c]) > abs(N[f, k]):
-                k = c
+        k = _dominant_axis(N, f)
         a, b = (k + 1) % 3, (k + 2) % 3
         u0 = (T[f, 0, a] - origin[a]) / delta
         u1 = (T[f, 1, a] - origin[a]) / delta
@@ -152,10 +159,7 @@ def crossing_samples(T, N, origin, h, delta, nudge):
     sb = np.empty((2, 3))
     total = 0
     for f in range(m):  # pass 1: count
-        k = 0
-        for c in range(1, 3):
-            if abs(N[f, c]) > abs(N[f, k]):
-                k = c
+        k = _dominant_axis(N, f)
         zlo = min(T[f, 0, k], T[f, 1, k], T[f, 2, k])
         zhi = max(T[f, 0, k], T[f, 1, k], T[f, 2, k])
         for j in range(np.int64(math.ceil((zlo - origin[k]) / h)),
@@ -171,10 +175,7 @@ def crossing_samples(T, N, origin, h, delta, nudge):
     bary = np.empty((total, 3), np.float64)
     s = 0
     for f in range(m):  # pass 2: fill
-        k = 0
-        for c in range(1, 3):
-            if abs(N[f, c]) > abs(N[f, k]):
-                k = c
+        k = _dominant_axis(N, f)
         # the facet plane's direction of steepest rise along k, scaled to rise 1 along k
         g0, g1, g2 = -N[f, k] * N[f, 0], -N[f, k] * N[f, 1], -N[f, k] * N[f, 2]
         if k == 0:
