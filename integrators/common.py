@@ -264,42 +264,85 @@ def is_null(bsdf):
 
 
 def has_null(scene) -> bool:
-    """Whether any shape of ``scene`` has a pure ``null`` BSDF (then rays pass them)."""
+    """Whether any shape of ``scene`` has a BSDF with a ``null`` lobe: a pure ``null`` one
+    (rays pass it) or a see-through one, a mask's blend (:func:`intersect_past_null`)."""
     F = mi.BSDFFlags
-    return any(s.bsdf() is not None and (int(s.bsdf().flags()) & int(F.All)) == int(F.Null)
+    return any(s.bsdf() is not None and (int(s.bsdf().flags()) & int(F.Null)) != 0
                for s in scene.shapes())
 
 
+def _pass_decision(si, ray, on, sampler):
+    """At hit ``si``: whether a ray passes it (a pure ``null`` surface always; with
+    ``sampler``, a see-through one with probability its null transmission ``t``, the mean over
+    the channels) and the scale of what it finds there if it stops on a see-through surface
+    (``1 / (1 - t)``: its reflection, met with probability ``1 - t``)."""
+    bsdf = si.bsdf(ray)
+    pure = is_null(bsdf)
+    if sampler is None:
+        return on & pure, mi.Float(1.0)
+    part = on & ~pure & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Null)
+    t = dr.clip(dr.mean(bsdf.eval_null_transmission(si, part)), 0.0, 1.0)
+    hop = part & (sampler.next_1d(part) < t)
+    scale = dr.select(part & ~hop, 1.0 / dr.maximum(1.0 - t, 1e-6), 1.0)
+    return on & (pure | hop), scale
+
+
 @dr.syntax
-def intersect_past_null(scene, ray, active):
+def intersect_past_null(scene, ray, active, sampler=None):
     """``scene.ray_intersect`` that passes pure ``null`` surfaces (at most
-    :data:`MAX_NULL_HITS`): the first other surface along ``ray``."""
+    :data:`MAX_NULL_HITS`) and, with ``sampler``, see-through ones (a ``mask``'s blend of
+    ``null`` and its BSDF) by their null transmission, as Mitsuba's path tracer does by a null
+    bounce: ``(si, scale)``, the first surface the ray stops on and the scale of what it finds
+    there (:func:`_pass_decision`).  Emitter sampling passes see-through surfaces too, by
+    their transmittance (:func:`visible_past_null`), so what such a ray meets behind one is
+    MIS-weighted as usual."""
     ray = mi.Ray3f(ray)
     si = scene.ray_intersect(ray, active)
     k = mi.UInt32(0)
-    on = mi.Bool(active) & si.is_valid() & is_null(si.bsdf(ray))
+    on, scale = _pass_decision(si, ray, mi.Bool(active) & si.is_valid(), sampler)
     while dr.hint(on, max_iterations=-1, label="past null surfaces"):
         ray = dr.select(on, si.spawn_ray(ray.d), ray)
         si = dr.select(on, scene.ray_intersect(ray, on), si)
         k += 1
-        on &= si.is_valid() & is_null(si.bsdf(ray)) & (k < MAX_NULL_HITS)
-    return si
+        nxt, s = _pass_decision(si, ray, on & si.is_valid() & (k < MAX_NULL_HITS), sampler)
+        scale = dr.select(on, s, scale)
+        on = nxt
+    return si, scale
 
 
 @dr.syntax
-def visible_past_null(scene, it, p, active):
-    """Whether the straight line from ``it`` to ``p`` meets no surface but pure ``null`` ones
-    (a shadow ray that passes them, at most :data:`MAX_NULL_HITS`)."""
+def visible_past_null(scene, it, p, active, delta=True):
+    """The transmittance of the straight line from ``it`` to ``p`` (a shadow ray, at most
+    :data:`MAX_NULL_HITS` surfaces passed): 1 past pure ``null`` surfaces, x the null
+    transmission ``t`` (mean over the channels) past see-through ones (a ``mask``'s blend)
+    where ``delta`` is False, 0 at any other surface, and at a see-through one for a delta
+    emitter (``delta``, per lane): as Mitsuba's path tracer, which finds the light of an area
+    emitter or an environment behind a mask's holes (by a null bounce) but never a point,
+    spot or directional light's."""
     ray = it.spawn_ray_to(p)
     si = scene.ray_intersect(ray, active)
     k = mi.UInt32(0)
-    on = mi.Bool(active) & si.is_valid() & is_null(si.bsdf(ray))
-    blocked = mi.Bool(active) & si.is_valid() & ~on
-    while dr.hint(on, max_iterations=-1, label="shadow past null surfaces"):
-        ray = dr.select(on, si.spawn_ray_to(p), ray)
-        si = dr.select(on, scene.ray_intersect(ray, on), si)
+    T = mi.Float(1.0)
+    on = mi.Bool(active) & si.is_valid()
+    go, factor = _shadow_step(si, ray, on, delta)
+    T = dr.select(on, dr.select(go, factor, 0.0), T)
+    while dr.hint(go, max_iterations=-1, label="shadow past null surfaces"):
+        ray = dr.select(go, si.spawn_ray_to(p), ray)
+        si = dr.select(go, scene.ray_intersect(ray, go), si)
         k += 1
-        nxt = on & si.is_valid() & is_null(si.bsdf(ray)) & (k < MAX_NULL_HITS)
-        blocked |= on & si.is_valid() & ~nxt
-        on = nxt
-    return ~blocked
+        on = go & si.is_valid()
+        nxt, factor = _shadow_step(si, ray, on & (k < MAX_NULL_HITS), delta)
+        T = dr.select(on, dr.select(nxt, T * factor, 0.0), T)
+        go = nxt
+    return T
+
+
+def _shadow_step(si, ray, hit, delta):
+    """At a surface a shadow ray meets (``hit``): whether it goes on (a pure ``null`` surface;
+    a see-through one unless ``delta``) and the factor of its transmittance there (the
+    see-through surface's null transmission, mean over the channels; 1 past pure ``null``)."""
+    bsdf = si.bsdf(ray)
+    pure = is_null(bsdf)
+    part = hit & ~pure & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Null) & ~mi.Bool(delta)
+    t = dr.clip(dr.mean(bsdf.eval_null_transmission(si, part)), 0.0, 1.0)
+    return hit & (pure | part), dr.select(part, t, 1.0)

@@ -170,7 +170,7 @@ def emitter_sample(scene, sampler, si, bsdf, contexts, active, null: bool = Fals
     for _ in range(k):  # unrolled: k is a small plugin constant
         ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(), not null, smooth)
         if null:
-            em_weight = dr.select(visible_past_null(scene, si, ds.p, smooth), em_weight, 0.0)
+            em_weight *= visible_past_null(scene, si, ds.p, smooth, ds.delta)
         active_em = smooth & (ds.pdf != 0.0)
         wo = si.to_local(ds.d)
         f = mi.Spectrum(0.0)
@@ -181,17 +181,20 @@ def emitter_sample(scene, sampler, si, bsdf, contexts, active, null: bool = Fals
     return out / k
 
 
-def sampled_emission(scene, si, bs, active, null: bool = False, k: int = 1):
+def sampled_emission(scene, si, bs, active, null: bool = False, k: int = 1, sampler=None):
     """The emitter (or environment) met by the direction ``bs`` sampled at ``si``, MIS-weighted
     against ``k`` emitter samples (the diffuse lobe's half of the direct light; the ray goes no
-    further, but past pure ``null`` surfaces when ``null``)."""
+    further, but past ``null`` and see-through surfaces when ``null``,
+    :func:`.common.intersect_past_null`)."""
     ray = si.spawn_ray(si.to_world(bs.wo))
-    si_next = intersect_past_null(scene, ray, active) if null else \
-        scene.ray_intersect(ray, active)
+    if null:
+        si_next, scale = intersect_past_null(scene, ray, active, sampler)
+    else:
+        si_next, scale = scene.ray_intersect(ray, active), mi.Float(1.0)
     ds = mi.DirectionSample3f(scene, si=si_next, ref=si)
     em_pdf = scene.pdf_emitter_direction(si, ds, active)
-    return dr.select(active, mis_weight(bs.pdf, k * em_pdf) * ds.emitter.eval(si_next, active),
-                     0.0)
+    w = mis_weight(bs.pdf, k * em_pdf)
+    return dr.select(active, w * scale * ds.emitter.eval(si_next, active), 0.0)
 
 
 def glossy_direct(scene, sampler, si, bsdf, ctx, active, null: bool = False):
@@ -199,7 +202,7 @@ def glossy_direct(scene, sampler, si, bsdf, ctx, active, null: bool = False):
     one emitter sample with a shadow ray (weight 1: the only estimate of it)."""
     ds, em_weight = scene.sample_emitter_direction(si, sampler.next_2d(), not null, active)
     if null:
-        em_weight = dr.select(visible_past_null(scene, si, ds.p, active), em_weight, 0.0)
+        em_weight *= visible_past_null(scene, si, ds.p, active, ds.delta)
     on = active & (ds.pdf != 0.0)
     return dr.select(on, bsdf.eval(ctx, si, si.to_local(ds.d), on) * em_weight, 0.0)
 
@@ -227,7 +230,10 @@ def final_gather(scene, sampler, si, bsdf, contexts, Lin_own, Lin_spec, n: int,
         bs, w = bsdf.sample(ctx_diffuse, si, sampler.next_1d(), sampler.next_2d(), active)
         on = active & (bs.pdf > 0)
         ray_g = si.spawn_ray(si.to_world(bs.wo))
-        si_g = intersect_past_null(scene, ray_g, on) if null else scene.ray_intersect(ray_g, on)
+        if null:  # past null and see-through surfaces (a mask's holes)
+            si_g, scale = intersect_past_null(scene, ray_g, on, sampler)
+        else:
+            si_g, scale = scene.ray_intersect(ray_g, on), mi.Float(1.0)
         far = on & si_g.is_valid() & (si_g.t >= min_distance)
         short = on & si_g.is_valid() & ~far
         Le = mi.Spectrum(0.0)
@@ -250,6 +256,7 @@ def final_gather(scene, sampler, si, bsdf, contexts, Lin_own, Lin_spec, n: int,
             # sample, no MIS: no ray leaves the hit), which the receiver's own indirect
             # light has not (a spot on a rough metal lighting the floor beside it)
             Lo += glossy_direct(scene, sampler, si_g, bsdf_g, ctx_traced, glossy_hit, null)
+        Lo *= scale  # stopped on a see-through surface: met with probability 1 - t
         G += dr.select(on, w * (dr.select(short, Lin_own - Lin_spec, Lo) + Le), 0.0)
         W += dr.select(on, w, 0.0)
         k += 1
@@ -370,7 +377,8 @@ class DiscradIntegrator(SolutionIntegrator):
             on_d = hit & (bs_d.pdf > 0)
             Lin_ind = incident(si, ray, on_d, indirect=True)
             at = on_d & chain_delta & (self.gather > 0)  # the final gather's hits
-            Lin = Lin_ind + sampled_emission(scene, si, bs_d, on_d & ~at, self.null_surfaces, k)
+            Lin = Lin_ind + sampled_emission(scene, si, bs_d, on_d & ~at, self.null_surfaces, k,
+                                             sampler)
             if self.gather > 0:
                 G = self.gather_at(scene, sampler, si, bsdf, (ctx_diffuse, ctx_traced), Lin_ind,
                                    at, ray)

@@ -12,6 +12,7 @@ import mitsuba_discrad  # noqa: F401  (chooses the variant before any test impor
 # Seconds from ``pytest --durations=0`` on 2 cores, llvm_ad_rgb, warm kernel cache (a cold cache
 # adds several seconds to the first test that compiles a kernel).
 SLOW = {
+    "test_gather.py::test_sky_light_through_a_masks_holes": 2.0,
     "test_caustic_map.py::test_display_meshes_take_the_caustic_from_the_map": 5.1,
     "test_quality.py::test_estimate_within_a_factor_2_of_the_true_error": 10.0,  # cold: +25 s
     "test_sphere_transport.py::test_plates_view_factor[48-4-plates-perpendicular-0.20004]": 11.0,

@@ -272,3 +272,35 @@ def test_auto_gather_follows_the_indirect_share(monkeypatch):
     for s, n in ((0.0, 1), (0.1, 1), (0.3, 2), (0.4, 3), (0.5, 4), (0.95, 4), (1.0, 4)):
         monkeypatch.setattr(G, "indirect_share", lambda sol, s=s: s)
         assert G.auto_gather(box) == n, (s, n)
+
+
+def test_sky_light_through_a_masks_holes(mi):
+    """A floor under a canopy cut out by a ``mask`` (a checkerboard of opacity 0 and 1) under a
+    constant sky: the gather rays and the emitter samples pass the holes by their null
+    transmission (:func:`.common.intersect_past_null`, :func:`.common.visible_past_null`), as
+    Mitsuba's path does by its null bounce.  Measured (resolution 24, 40x32, 256 spp against
+    path 2048 spp): brightness 1.009 without a gather, 0.998 with one ray; 0.914 without a
+    gather when both stopped at the mask."""
+    T = mi.ScalarTransform4f
+    opacity = {"type": "checkerboard", "color0": 0.0, "color1": 1.0,
+               "to_uv": T().scale([6, 6, 1])}
+    leaf = {"type": "twosided", "bsdf": {"type": "diffuse",
+                                         "reflectance": {"type": "rgb", "value": [0.2, 0.5, 0.2]}}}
+    scene = {"type": "scene",
+             "sensor": {"type": "perspective", "fov": 50,
+                        "to_world": T().look_at(origin=[0, 2.2, 2.6], target=[0, 0, 0],
+                                                up=[0, 1, 0]),
+                        "film": {"type": "hdrfilm", "width": 40, "height": 32}},
+             "sky": {"type": "constant", "radiance": {"type": "rgb", "value": [0.8, 0.9, 1.0]}},
+             "floor": {"type": "rectangle", "to_world": T().rotate([1, 0, 0], -90).scale(2.0),
+                       "bsdf": {"type": "diffuse"}},
+             "canopy": {"type": "rectangle",
+                        "to_world": T().translate([0, 0.6, 0]).rotate([1, 0, 0], 90).scale(0.9),
+                        "bsdf": {"type": "mask", "opacity": opacity, "bsdf": leaf}}}
+    model = load_scene(scene)
+    sol = _solution(model, 24)
+    ref = _path(model, None, 2048, seed=1)
+    for g in (0, 1):
+        img = render_solution(model, sol, "discrad", 256, None, direct="render", gather=g,
+                              seed=3)["image"]
+        assert abs(img.mean() / ref.mean() - 1) < 0.025, (g, img.mean() / ref.mean())
