@@ -45,7 +45,6 @@ from mitsuba_discrad.files import write_json  # noqa: E402
 from mitsuba_discrad.render.denoise import denoise_still  # noqa: E402
 from mitsuba_discrad.render.images import (  # noqa: E402
     DEFAULT_DIRECT,
-    DEFAULT_GATHER,
     DEFAULT_SPP,
     GATHER_AUTO,
     make_sensor,
@@ -90,27 +89,27 @@ def run_scene(name: str, args) -> dict:
             _log(rec, res, direct, gather, spp, dn, solve_s, secs)
         # discrad render's own pipeline: two halves, OIDN, the blend (render/denoise.py)
         for spp in args.blend_spp:
-            img, secs = cli_render(model, sol, spp)
+            img, secs, gather = cli_render(model, sol, spp)
             rec = dict(rm.metrics(img, ref, None), seconds=secs)
             rec.update(rm.equal_time(rec, ladders, solve_s))
             rec.update(resolution=res, solve_seconds=solve_s, direct=DEFAULT_DIRECT,
-                       gather=DEFAULT_GATHER, spp=spp, denoise="blend")
+                       gather=gather, spp=spp, denoise="blend")
             out["runs"].append(rec)
-            _log(rec, res, DEFAULT_DIRECT, DEFAULT_GATHER, spp, "blend", solve_s, secs)
+            _log(rec, res, DEFAULT_DIRECT, gather, spp, "blend", solve_s, secs)
     return out
 
 
 def cli_render(model, sol, spp: int = DEFAULT_SPP):
     """``discrad render``'s defaults in process, warm (``spp``: its default, or another count
     for the ``--blend-spp`` rows): the still as two halves, OIDN with the AOVs, the blend;
-    (image, seconds of all of it)."""
+    (image, seconds of all of it, the gather rays ``auto`` chose)."""
     kw = dict(direct=DEFAULT_DIRECT, gather=GATHER_AUTO, halves=True)
     render_solution(model, sol, "discrad", spp, rm.RES, seed=rm.SEED + 7, **kw)
     t0 = time.perf_counter()
     r = render_solution(model, sol, "discrad", spp, rm.RES, seed=rm.SEED, **kw)
     sensor = make_sensor(model.mi_scene, rm.RES, spp, rm.SEED)
     d = denoise_still(r["scene"], sensor, r["image"], spp, rm.SEED, halves=r["halves"])
-    return d["image"], time.perf_counter() - t0
+    return d["image"], time.perf_counter() - t0, r["gather"]
 
 
 def _log(rec, res, direct, gather, spp, dn, solve_s, secs):
