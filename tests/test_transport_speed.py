@@ -1,5 +1,6 @@
 """The compiled line set-up (:mod:`mitsuba_discrad.transport.line_kernels`) against the numpy
-code it replaced (kept here as the reference, verbatim but for names): the same entries, sources
+code it replaced (kept here as the reference, verbatim but for names and the rim test,
+:func:`_ref_inside_rim`, added with the kernels' rim facets): the same entries, sources
 and weights per direction, bit for bit; the same matrix ``A`` (rows, columns; values to 1e-12
 relative: only the order in which one pair's samples are summed differs), the same ``env``,
 ``env_L`` and stats, on the bundled scenes at a small resolution, default and half spacing.
@@ -65,10 +66,36 @@ def _ref_line_entries(els: Elements, omega: np.ndarray, spacing: float):
         lk, hk = lo[rep, k], hi[rep, k]
         flat = hk - lk <= 2 * tol
         inside &= (x >= lk - tol) & ((x < hk - tol) | (flat & (x <= hk + tol)))
+    inside[inside] = _ref_inside_rim(els, e[inside], a[inside], b[inside], t[inside], u, v,
+                                     omega)
     e, qu, qv, t = e[inside], qu[inside], qv[inside], t[inside]
     off = 1 << 31
     line = (qu + off) * (1 << 32) + (qv + off)
     return e, line, t
+
+
+def _ref_inside_rim(els: Elements, e, a, b, t, u, v, omega):
+    """The rim test (added to this reference with the kernels' rim facets,
+    :mod:`mitsuba_discrad.voxels.rims`): a hit of an element with rim facets is kept only
+    inside one of them (all three edge functions ``m . x >= o - tau``)."""
+    keep = np.ones(len(e), bool)
+    if els.rim_start is None:
+        return keep
+    count = np.diff(els.rim_start)[e]
+    j = np.flatnonzero(count)
+    if not len(j):
+        return keep
+    x = [a[j] * u[k] + b[j] * v[k] + t[j] * omega[k] for k in range(3)]
+    rep = np.repeat(np.arange(len(j)), count[j])
+    first = np.cumsum(count[j]) - count[j]
+    f = els.rim_start[e[j]][rep] + np.arange(len(rep)) - first[rep]
+    rows = els.rim[f]  # (r, 3, 4)
+    ok = np.ones(len(rep), bool)
+    for k in range(3):
+        ok &= (x[0][rep] * rows[:, k, 0] + x[1][rep] * rows[:, k, 1]
+               + x[2][rep] * rows[:, k, 2]) >= rows[:, k, 3]
+    keep[j] = np.bincount(rep, ok, minlength=len(j)) > 0
+    return keep
 
 
 def _ref_gather_direction(els: Elements, omega: np.ndarray, weight: float, spacing: float,

@@ -63,7 +63,7 @@ def test_areas_are_exact_and_sides_apart():
     assert (els.n[shared, 0] > 0.9).any() and (els.n[shared, 0] < -0.9).any()
 
 
-@pytest.mark.parametrize("resolution,bound", [(24, 0.008), (40, 0.006)])
+@pytest.mark.parametrize("resolution,bound", [(24, 0.0005), (40, 0.0005)])
 def test_lines_do_not_pass_through_a_turned_box(resolution, bound, mi):
     """A closed room around a floating box turned about two axes: from inside the room no back
     face can be seen, so every line of a wall element should end on a front face (the room is
@@ -72,9 +72,9 @@ def test_lines_do_not_pass_through_a_turned_box(resolution, bound, mi):
     (:func:`.voxel_kernels.crossing_samples`) those slivers had no element and lines went
     through the box's near face to the back of its far one.  Measured (R 4, area mean over the
     walls): 1.20% / 1.00% of the walls' samples blocked at resolution 24 / 40 without them,
-    0.60% / 0.40% with them; what is left is the rim of a face's element boxes past a turned
-    face's edge (voxel-scale, falling with the resolution), met by lines that pass beside the
-    box."""
+    0.60% / 0.40% with them; what was left was the rim of a face's element boxes past a turned
+    face's edge, met by lines that pass beside the box: with the rim facets
+    (:mod:`mitsuba_discrad.voxels.rims`) 0.011% / 0.011%."""
     from mitsuba_discrad.solve.pipeline import Params, _transport
 
     T = mi.ScalarTransform4f

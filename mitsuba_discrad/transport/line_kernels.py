@@ -69,14 +69,30 @@ def _bounds(c, half, u, v, s, shift0, shift1, i):
 
 
 @njit(nogil=True, cache=True)
-def entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, omega, u, v, s, shift0, shift1, tol):
+def _inside_rim(rim, r0, r1, x0, x1, x2):
+    """Whether ``x`` is inside one of the rim facets ``r0 <= f < r1`` (:mod:`..voxels.rims`:
+    all three of its edge functions ``m . x >= o - tau``)."""
+    for f in range(r0, r1):
+        if ((x0 * rim[f, 0, 0] + x1 * rim[f, 0, 1] + x2 * rim[f, 0, 2] >= rim[f, 0, 3])
+                and (x0 * rim[f, 1, 0] + x1 * rim[f, 1, 1] + x2 * rim[f, 1, 2] >= rim[f, 1, 3])
+                and (x0 * rim[f, 2, 0] + x1 * rim[f, 2, 1] + x2 * rim[f, 2, 2] >= rim[f, 2, 3])):
+            return True
+    return False
+
+
+@njit(nogil=True, cache=True)
+def entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, rim_start, rim, omega, u, v, s,
+            shift0, shift1, tol):
     """Every (element, line) pair whose centre ray meets the element's box, in element order,
     then lattice ``qu``, then ``qv`` (the order of the numpy code).
 
     ``ndw, nu_, nv_`` are ``n . omega, n . u, n . v`` and ``np_ = n . p`` per element; ``c``,
     ``half`` the centre and half-extent of each element's box.  The candidate lattice points
     are those inside the box's projection (widened by 1e-9 cell, :func:`_bounds`); each is then
-    tested exactly.  Two passes: the first finds and counts the candidates, so that the output
+    tested exactly, and a hit in the box of an element with rim facets (``rim_start``, ``rim``:
+    :mod:`..voxels.rims`) must also lie inside one of them (:func:`_inside_rim`; a second
+    pass over that element's hits, which leaves the box test's loop as it was).  Two passes:
+    the first finds and counts the candidates, so that the output
     arrays are allocated once at their final capacity (growing them inside the loop made numba
     count references to them for every element: 1.5x the time).  Returns ``e, qu, qv, t``.
     """
@@ -114,6 +130,7 @@ def entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, omega, u, v, s, shift
         f2 = g2 - box_min[i, 2] <= flat_tol
         gm0, gm1, gm2 = g0 - tol, g1 - tol, g2 - tol
         gp0, gp1, gp2 = g0 + tol, g1 + tol, g2 + tol
+        k0 = k
         for a_q in range(u0, u1 + 1):
             a = s * np.float64(a_q) + shift0
             pa = pi - a * nui
@@ -132,6 +149,19 @@ def entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, omega, u, v, s, shift
                 qv[k] = b_q
                 t[k] = tt
                 k += np.int64(ok)
+        r0, r1 = rim_start[i], rim_start[i + 1]
+        if r1 > r0:  # rim facets: keep the hits inside one (x recomputed as above)
+            k1, k = k, k0
+            for j in range(k0, k1):
+                a = s * np.float64(qu[j]) + shift0
+                b = s * np.float64(qv[j]) + shift1
+                tt = t[j]
+                x0 = a * u_0 + b * v_0 + tt * w0
+                x1 = a * u_1 + b * v_1 + tt * w1
+                x2 = a * u_2 + b * v_2 + tt * w2
+                if _inside_rim(rim, r0, r1, x0, x1, x2):
+                    qu[k], qv[k], t[k] = qu[j], qv[j], tt
+                    k += 1
     return e[:k], qu[:k], qv[:k], t[:k]
 
 
@@ -254,15 +284,15 @@ def find_sources(e, line, t, d, grp, shp, sde, ijk, P, Nn, eps, max_skip):
 
 
 @njit(nogil=True, cache=True)
-def direction(ndw, nu_, nv_, np_, c, half, box_min, box_max, omega, u, v, s, shift0, shift1,
-              tol, eps, grp, shp, sde, ijk, P, Nn, area, wscale, max_skip):
+def direction(ndw, nu_, nv_, np_, c, half, box_min, box_max, rim_start, rim, omega, u, v, s,
+              shift0, shift1, tol, eps, grp, shp, sde, ijk, P, Nn, area, wscale, max_skip):
     """One direction end to end: entries, sorted, their sources and weights.
 
     Returns ``e, line, t, src, w`` in the sorted order and the number of non-empty lines;
     ``w = wscale / area_e`` with ``wscale = weight s^2 / pi``.
     """
-    e, qu, qv, t = entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, omega, u, v, s,
-                           shift0, shift1, tol)
+    e, qu, qv, t = entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, rim_start, rim, omega,
+                           u, v, s, shift0, shift1, tol)
     k = len(e)
     dk = np.empty(k)
     for j in range(k):

@@ -79,6 +79,11 @@ class _Setup:
         self.half = 0.5 * (hi - lo)
         # n . p of each element; the numpy code took it per entry with the same einsum
         self.np_ = np.einsum("ij,ij->i", els.n, els.p)
+        # rim facets (voxels.rims): none when the elements have none
+        if els.rim_start is None:
+            self.rim_start, self.rim = np.zeros(len(els) + 1, np.int64), np.zeros((0, 3, 4))
+        else:
+            self.rim_start, self.rim = els.rim_start, els.rim
 
     def direction(self, omega: np.ndarray, weight: float, max_skip: int):
         """Sorted entries of ``omega`` with their sources: :func:`.line_kernels.direction`."""
@@ -89,9 +94,9 @@ class _Setup:
         s2 = self.s ** 2
         return K.direction(
             els.n @ omega, els.n @ u, els.n @ v, self.np_, self.c, self.half, els.box_min,
-            els.box_max, omega, u, v, self.s, self.shift[0], self.shift[1], self.tol, self.eps,
-            els.group, els.shape, els.side, els.ijk, els.p, els.n, els.area, weight * s2 / np.pi,
-            max_skip)
+            els.box_max, self.rim_start, self.rim, omega, u, v, self.s, self.shift[0],
+            self.shift[1], self.tol, self.eps, els.group, els.shape, els.side, els.ijk, els.p,
+            els.n, els.area, weight * s2 / np.pi, max_skip)
 
 
 def line_entries(els: Elements, omega: np.ndarray, spacing: float):
@@ -111,8 +116,8 @@ def line_entries(els: Elements, omega: np.ndarray, spacing: float):
     S = _Setup(els, spacing)
     u, v = orthonormal_basis(omega)
     e, qu, qv, t = K.entries(
-        els.n @ omega, els.n @ u, els.n @ v, S.np_, S.c, S.half, els.box_min, els.box_max, omega,
-        u, v, S.s, S.shift[0], S.shift[1], S.tol)
+        els.n @ omega, els.n @ u, els.n @ v, S.np_, S.c, S.half, els.box_min, els.box_max,
+        S.rim_start, S.rim, omega, u, v, S.s, S.shift[0], S.shift[1], S.tol)
     return e, K.line_keys(qu, qv), t
 
 

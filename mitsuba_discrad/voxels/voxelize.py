@@ -33,7 +33,7 @@ import numpy as np
 from ..errors import DiscradError, ParameterError
 from ..scene.materials import eval_emission, eval_reflectance
 from ..scene.model import SceneModel
-from . import voxel_kernels
+from . import rims, voxel_kernels
 
 #: The 26 lattice directions (unit), used to bin facet orientations.
 LATTICE_DIRS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
@@ -120,6 +120,11 @@ class Elements:
     shape_ids: list[str]
     seconds: float = 0.0
     stats: dict = field(default_factory=dict)
+    #: (n + 1,) int64: element ``i``'s rim facets are ``rim[rim_start[i]:rim_start[i + 1]]``
+    #: (:mod:`.rims`; None: no element has any)
+    rim_start: np.ndarray | None = None
+    #: (r, 3, 4) float64: per rim facet, its three in-plane edge functions ``(m, o - tau)``
+    rim: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.key)
@@ -146,9 +151,10 @@ class Elements:
         return np.bincount(self.shape[m], self.area[m], minlength=len(self.shape_ids))
 
     def memory_bytes(self) -> int:
+        rim = () if self.rim is None else (self.rim_start, self.rim)
         return int(sum(a.nbytes for a in (self.key, self.ijk, self.p, self.n, self.area, self.rho,
                                           self.E, self.shape, self.side, self.group,
-                                          self.box_min, self.box_max)))
+                                          self.box_min, self.box_max, *rim)))
 
 
 def estimate_memory(scene: SceneModel, grid: Grid, supersample: int = DEFAULT_SUPERSAMPLE) -> int:
@@ -267,15 +273,17 @@ def voxelize(scene: SceneModel, resolution: int | None = None, voxel_size: float
     n = nsum / np.maximum(np.linalg.norm(nsum, axis=1, keepdims=True), 1e-300)
     vox = grid.unkey(uniq // (S * 26))
     bmin, bmax = _element_boxes(grid, T, tri, P, inv, ne, vox, delta)
+    rim_start, rim = rims.rim_facets(V, F, N, fshape, tri, inv, n, bmin, bmax, grid.h)
     shape = ((uniq // 26) % S).astype(np.int32)
     obin = uniq % 26
     side = np.zeros(ne, np.int8)
     arrays = {"vox": vox, "uniq": uniq, "p": p, "n": n, "area": area, "rho": rho, "E": E,
-              "shape": shape, "obin": obin, "side": side, "bmin": bmin, "bmax": bmax}
+              "shape": shape, "obin": obin, "side": side, "bmin": bmin, "bmax": bmax,
+              "rim_lo": rim_start[:-1], "rim_n": np.diff(rim_start)}
     two = np.array([s.two_sided for s in scene.shapes])[shape]
     if two.any():
         arrays = _with_back_sides(arrays, np.nonzero(two)[0])
-    els = _sorted_elements(grid, arrays, S, [s.id for s in scene.shapes])
+    els = _sorted_elements(grid, arrays, S, [s.id for s in scene.shapes], rim)
     els.seconds = time.perf_counter() - t0
     els.stats = {"samples": int(len(tri)), "voxels": int(len(np.unique(els.key))),
                  "resolution": grid.resolution, "voxel_size": grid.h,
@@ -394,8 +402,10 @@ def _with_back_sides(a: dict, b: np.ndarray) -> dict:
     return out
 
 
-def _sorted_elements(grid: Grid, a: dict, S: int, shape_ids: list[str]) -> Elements:
-    """:class:`Elements` sorted by (voxel key, shape, orientation bin, side)."""
+def _sorted_elements(grid: Grid, a: dict, S: int, shape_ids: list[str],
+                     rim: np.ndarray) -> Elements:
+    """:class:`Elements` sorted by (voxel key, shape, orientation bin, side), with their rim
+    facets (rows ``rim``, :func:`_sorted_rims`)."""
     vkey = a["uniq"] // (S * 26)
     shape, obin, side = a["shape"], a["obin"], a["side"]
     order = np.lexsort((side, obin, shape, vkey))
@@ -404,5 +414,19 @@ def _sorted_elements(grid: Grid, a: dict, S: int, shape_ids: list[str]) -> Eleme
         grid=grid, key=vkey[order], ijk=a["vox"][order], p=a["p"][order], n=a["n"][order],
         area=a["area"][order], rho=a["rho"][order], E=a["E"][order], shape=shape[order],
         side=side[order], group=group[order], box_min=a["bmin"][order],
-        box_max=a["bmax"][order], shape_ids=shape_ids,
+        box_max=a["bmax"][order], shape_ids=shape_ids, **_sorted_rims(a, rim, order),
     )
+
+
+def _sorted_rims(a: dict, rim: np.ndarray, order: np.ndarray):
+    """The rim facets (:mod:`.rims`) of the sorted elements: ``rim_start`` (n + 1,) and their
+    rows, from each unsorted element's first row ``a["rim_lo"]`` and count ``a["rim_n"]`` (a
+    back element shares its front's rows) and the sort ``order``; ``None`` for both without
+    any."""
+    count = a["rim_n"][order]
+    if not count.any():
+        return {"rim_start": None, "rim": None}
+    start = np.zeros(len(order) + 1, np.int64)
+    np.cumsum(count, out=start[1:])
+    idx = np.repeat(a["rim_lo"][order] - start[:-1], count) + np.arange(start[-1])
+    return {"rim_start": start, "rim": np.ascontiguousarray(rim[idx])}
