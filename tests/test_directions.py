@@ -380,3 +380,48 @@ def test_module_imports_only_numpy():
             elif isinstance(node, ast.ImportFrom):
                 mods.add("." * node.level + (node.module or "").split(".")[0])
     assert mods <= {"__future__", "functools", "math", "numpy", ".solid_angles"}, mods
+
+
+# ---------------------------------------------------------------------------
+# Fibonacci nodes
+# ---------------------------------------------------------------------------
+
+
+def _cap_share(omega, dOmega, n, deg):
+    """Cosine-weighted share of the hemisphere of ``n`` within ``deg`` of it, over its exact
+    value ``sin^2(deg)``, minus one: the quadrature's bias on that cap."""
+    c = omega @ n
+    up = c > 0
+    inside = up & (c > math.cos(math.radians(deg)))
+    share = (dOmega * c)[inside].sum() / (dOmega * c)[up].sum()
+    return share / math.sin(math.radians(deg)) ** 2 - 1
+
+
+@pytest.mark.parametrize("R", [4, 6, 9])
+def test_fibonacci_set(R):
+    """Same count as the surfel set, antipodal halves with equal weights summing to 2 pi."""
+    om, dO = discrete_sphere(R, nodes="fibonacci")
+    ho, hd = discrete_sphere(R, half=True, nodes="fibonacci")
+    assert len(om) == len(discrete_sphere(R, nodes="surfel")[0]) == 2 * len(ho)
+    assert math.fsum(hd) == pytest.approx(2 * math.pi, rel=1e-13)
+    np.testing.assert_allclose(np.linalg.norm(ho, axis=1), 1.0, rtol=1e-15)
+    assert np.all(ho[:, 2] > 0)
+    np.testing.assert_array_equal(om, np.concatenate([ho, -ho]))
+
+
+def test_fibonacci_has_no_axis_bias():
+    """The cosine-weighted cap within 45 degrees of an axis normal (measured: surfel +4.57% at
+    R 4, +4.60% at R 6, +1.77% at R 9 on all six axes; Fibonacci at most 1.8%, 0.7%, 0.7% on
+    any axis, mean -0.65%, +0.35%, +0.28%); over 200 random normals both are unbiased (mean
+    under 0.15%)."""
+    axes = np.concatenate([np.eye(3), -np.eye(3)])
+    for R, surfel_bias, fib_max in ((4, 0.045, 0.02), (6, 0.045, 0.008), (9, 0.017, 0.008)):
+        s = [_cap_share(*discrete_sphere(R, nodes="surfel"), n, 45) for n in axes]
+        f = [_cap_share(*discrete_sphere(R, nodes="fibonacci"), n, 45) for n in axes]
+        assert min(s) > surfel_bias, (R, s)  # the bias the Fibonacci set removes
+        assert max(abs(x) for x in f) < fib_max, (R, f)
+    rng = np.random.default_rng(7)
+    N = rng.normal(size=(200, 3))
+    N /= np.linalg.norm(N, axis=1)[:, None]
+    om, dO = discrete_sphere(6, nodes="fibonacci")
+    assert abs(np.mean([_cap_share(om, dO, n, 45) for n in N])) < 0.0015

@@ -177,16 +177,19 @@ def test_less_voxel_noise_same_light(cornell):
 
 def test_small_cavity_is_not_averaged_rim_to_rim():
     """The room at resolution 16 (25 cm voxels): the lampshade, 0.3 m^2, is a few voxels tall.
-    The cap by the surface's size keeps its inside from being averaged rim to rim: every
-    shape's mean stays within 3% of the solve without a footprint (without the cap the
-    whole room came out 4-9% brighter; measured max 2.7% with the adaptive direct light, 2.5%
-    before it: tolerance 3%)."""
+    The cap by the surface's size keeps its inside from being averaged rim to rim: the
+    shapes' means stay close to the solve without a footprint (without the cap the whole room
+    came out 4-9% brighter).  Measured with the surfel directions: at most 2.7%; with the
+    Fibonacci directions (the default since issue 14): median 0.6%, at most 3.9% (the
+    lampshade, +8.2% against path without the footprint, +12.4% with it; with the surfel
+    directions +16.8% and +19.6%).  Tolerances: median 1.5%, at most 4.5%."""
     model = load_scene("room")
-    m0 = [s["mean_radiance"][1] for s in solve_scene(model, Params(resolution=16,
-                                                                   footprint=0)).shape_means()]
-    m2 = [s["mean_radiance"][1] for s in solve_scene(model, Params(resolution=16,
-                                                                   footprint=2)).shape_means()]
-    np.testing.assert_allclose(m2, m0, rtol=0.03)
+    m0 = np.array([s["mean_radiance"][1] for s in solve_scene(
+        model, Params(resolution=16, footprint=0)).shape_means()])
+    m2 = np.array([s["mean_radiance"][1] for s in solve_scene(
+        model, Params(resolution=16, footprint=2)).shape_means()])
+    d = np.abs(m2 / m0 - 1)
+    assert np.median(d) < 0.015 and d.max() < 0.045, d
 
 
 def test_negative_footprint_is_refused():

@@ -74,8 +74,9 @@ def solve_options(f):
                      show_default=True, help="Radius R of the discrete sphere (sets the "
                      "direction count, ~19 R^2 with surfel nodes)."),
         click.option("--nodes", type=click.Choice(NODES), default=Params.nodes,
-                     show_default=True, help="One direction per outer surfel (centroid) or "
-                     "per sphere voxel (the seed)."),
+                     show_default=True, help="One direction per outer surfel (centroid), "
+                     "per sphere voxel (the seed), or as many as surfel on a spherical "
+                     "Fibonacci lattice (no preferred axis)."),
         click.option("--direct", type=click.Choice(DIRECT_MODES), default=Params.direct,
                      show_default=True, help="Direct light of every light (area, point, spot, "
                      "projector, directional, constant, envmap, sunsky) shot by Mitsuba's "

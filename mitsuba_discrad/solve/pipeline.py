@@ -22,7 +22,14 @@ from .direct import DEFAULT_DIRECT_SAMPLES, DIRECT_MODES, direct_incident, envir
 from .sweeps import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
 
 DEFAULT_SPHERE_RADIUS = 6.0
-DEFAULT_NODES = "surfel"
+#: the direction set (:func:`..transport.directions.discrete_sphere`): Fibonacci nodes, the
+#: surfel set's count without its axis bias.  Measured against the surfel nodes at the default
+#: resolution and R (2^20-sample path shape references; images: ``discrad render``'s defaults,
+#: 128 spp, 2^27-sample references): Mitsuba's ``cornell_box()`` largest shape error 2.61% ->
+#: 1.80%, the bundled Cornell box 2.26% -> 1.69%, the room's image relMSE 3.04e-4 -> 2.61e-4,
+#: the Cornell box's image 6.46e-5 -> 6.55e-5 (level); the courtyard's tree trunk 5.8% -> 7.1%;
+#: the other bundled scenes' largest shape errors within 0.15% of each other.
+DEFAULT_NODES = "fibonacci"
 DEFAULT_MAX_MEMORY = 8 << 30
 
 #: The non-area Mitsuba emitters the solver takes (class name -> plugin name): the direct light
@@ -207,7 +214,7 @@ def estimate_bytes(scene: SceneModel, params: Params) -> int:
     area = sum(s.area for s in scene.shapes if s.material != "none")
     area += sum(s.area for s in scene.shapes if s.two_sided)
     n_el = 1.3 * area / grid.h**2
-    D = dirs.direction_count(params.sphere_radius) * (1.9 if params.nodes == "surfel" else 1.0)
+    D = dirs.direction_count(params.sphere_radius) * (1.0 if params.nodes == "voxel" else 1.9)
     # one gathered sample per element per antipodal pair (x ~1.5 for multiple lines), 24 bytes
     # each in flight (bounded by batching at 2e7) + the assembled sparse matrix (~12 bytes/nnz)
     samples = n_el * D / 2 * 1.5

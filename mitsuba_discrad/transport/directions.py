@@ -221,7 +221,21 @@ def _surfel_directions_cached(N: int, half: bool) -> tuple[np.ndarray, np.ndarra
     return _readonly(np.ascontiguousarray(omega)), _readonly(np.ascontiguousarray(ang))
 
 
-NODES = ("surfel", "voxel")
+@functools.lru_cache(maxsize=64)
+def _fibonacci_cached(N: int, half: bool) -> tuple[np.ndarray, np.ndarray]:
+    H = len(_surfel_directions_cached(N, True)[0])
+    i = np.arange(H, dtype=np.float64)
+    z = (i + 0.5) / H  # equal-area bands of the upper hemisphere
+    phi = i * (math.pi * (3.0 - math.sqrt(5.0)))  # the golden angle
+    r = np.sqrt(1.0 - z * z)
+    omega = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    if not half:
+        omega = np.concatenate([omega, -omega])
+    dOmega = np.full(len(omega), 2.0 * math.pi / H)
+    return _readonly(np.ascontiguousarray(omega)), _readonly(dOmega)
+
+
+NODES = ("surfel", "voxel", "fibonacci")
 
 
 def discrete_sphere(R: float, half: bool = False,
@@ -250,13 +264,22 @@ def discrete_sphere(R: float, half: bool = False,
         angle of the outer surfels of its voxel.  Sums to ``4*pi``
         (``2*pi`` if ``half``).
 
-    nodes : {"voxel", "surfel"}
+    nodes : {"voxel", "surfel", "fibonacci"}
         ``"voxel"`` (the seed): one direction ``v / |v|`` per voxel of ``Sigma_R``, weighted by
         the solid angle of all its outer surfels.  ``"surfel"``: one direction per outer
         surfel, at the solid-angle centroid of its projection on the sphere (so that the
         quadrature is exact for linear functions of ``omega`` on each surfel, which makes the
         cosine-weighted hemisphere sum exact but for the surfels the horizon cuts), weighted by
         that surfel's solid angle; about 1.7x as many directions for the same ``R``.
+        ``"fibonacci"``: as many directions as ``"surfel"`` (the same ``R`` means the same
+        count), on a spherical Fibonacci lattice of the upper hemisphere (``z_i = (i + 1/2) / H``,
+        ``phi_i = i`` times the golden angle, ``H`` half directions) and its antipodes, each
+        weighted ``2 pi / H``: equal-area cells with no preferred axis.  The surfel set's cells
+        follow the lattice axes, and its cosine-weighted sums are biased for axis-aligned
+        normals (the cap within 45 degrees of an axis over-weighted by 4.6% at ``R = 6``, 1.8%
+        at ``R = 9``; a Fibonacci set of the same size: mean -0.2%); on Mitsuba's
+        ``cornell_box()`` without its blocks that bias put the ceiling 0.4-1.0% too bright at
+        resolutions 64 and 128, and the Fibonacci set brings every shape within 0.5%.
 
     Notes
     -----
@@ -265,6 +288,8 @@ def discrete_sphere(R: float, half: bool = False,
     """
     if nodes == "surfel":
         return _surfel_directions_cached(_squared_radius(R), bool(half))
+    if nodes == "fibonacci":
+        return _fibonacci_cached(_squared_radius(R), bool(half))
     if nodes != "voxel":
         raise ValueError(f"nodes must be one of {NODES}, got {nodes!r}")
     _, omega, w = _discrete_sphere_cached(_squared_radius(R), bool(half))
