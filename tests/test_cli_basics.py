@@ -305,3 +305,22 @@ def test_mitsuba_log_goes_to_stderr(tmp_path):
     assert r.returncode == 0, r.stderr
     json.loads(r.stdout)  # one object, nothing else
     assert "WARN" in r.stderr
+
+
+def test_start_up_and_exit_cost_issue_14():
+    """The ``discrad`` process keeps the garbage collector off the imports' objects (its exit's
+    full collections cost about 0.4 s), a program that calls :data:`main` does not; and
+    the package does not import scipy.spatial (needed by a display fallback only)."""
+    from mitsuba_discrad.cli.app import is_process_command
+
+    assert not is_process_command()  # pytest: no gc.freeze() in a test run
+    code = ("import sys, gc; import mitsuba_discrad.cli as c; "
+            "print('scipy.spatial' in sys.modules, gc.get_freeze_count() > 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["False", "False"]
+    r = subprocess.run([str(DISCRAD), "doctor", "--json"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    json.loads(r.stdout)

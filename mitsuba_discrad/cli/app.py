@@ -11,7 +11,10 @@ The commands live in the sibling modules and are registered on :data:`main` by t
 
 from __future__ import annotations
 
+import gc
 import json
+import os
+import sys
 import warnings
 
 import click
@@ -74,6 +77,35 @@ def main():
     """
     warnings.filterwarnings("default")
     log_to_stderr()
+    if is_process_command():
+        quick_exit_gc()
+
+
+def is_process_command() -> bool:
+    """True when this process is the ``discrad`` command (its ``argv[0]``), not a program that
+    calls :data:`main` (tests through click's runner, scripts)."""
+    name = os.path.basename(sys.argv[0] if sys.argv else "")
+    return name.removesuffix(".exe") == "discrad"
+
+
+def quick_exit_gc() -> None:
+    """Keep the cyclic garbage collector off the objects of the imports, now and at exit.
+
+    ``gc.freeze()`` moves every object tracked so far (the modules of Mitsuba, numba, scipy:
+    about 150 000 objects) to a permanent generation that collections skip: the command's own
+    collections then look at its own objects only, and the full collections of the interpreter's
+    shutdown (about 0.4 s of the command's wall time on the Cornell box, issue 14) find
+    almost nothing to walk.  Called once per process, by the ``discrad`` command only: its
+    process ends with the command, so nothing frozen has to be collected (memory that
+    reference counting frees is freed as ever).
+    """
+    if getattr(quick_exit_gc, "done", False):
+        return
+    quick_exit_gc.done = True
+    gc.freeze()
+    import atexit
+
+    atexit.register(gc.freeze)
 
 
 _APPENDER = []  # keeps the appender alive while Mitsuba holds it

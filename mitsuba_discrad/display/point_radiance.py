@@ -44,8 +44,9 @@ not rebuild them).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .ball_kernels import BallGrid, ball_average, run_chunks
 
@@ -54,6 +55,18 @@ DEFAULT_RADIUS = 2.0
 DEFAULT_MIN_COS = 0.5
 _GROW = (1.0, 2.0, 4.0)
 _CELL = 1.0  # the element grid's cell size, in ball radii
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
+
+
+def _kdtree(points: np.ndarray) -> cKDTree:
+    """A :class:`scipy.spatial.cKDTree` of ``points``; scipy.spatial (0.1-0.2 s to import) is
+    imported on the first fallback only, not with the package (the Cornell box's display meshes
+    never fall back to the nearest element: issue 14's start-up time)."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(points)
 
 
 def _unit(x: np.ndarray) -> np.ndarray:
@@ -185,14 +198,14 @@ class ElementIndex:
     def tree(self) -> cKDTree | None:
         """A :class:`scipy.spatial.cKDTree` of all elements (built on first use)."""
         if self._tree is None and len(self.p):
-            self._tree = cKDTree(self.p)
+            self._tree = _kdtree(self.p)
         return self._tree
 
     def _group(self, shape: int, side: int):
         key = (shape, side)
         if key not in self._groups:
             idx = np.flatnonzero((self.shape == shape) & (self.side == side))
-            self._groups[key] = (idx, cKDTree(self.p[idx]) if len(idx) else None)
+            self._groups[key] = (idx, _kdtree(self.p[idx]) if len(idx) else None)
         return self._groups[key]
 
     def _nearest(self, P, Nq, S, D, restricted, min_cos):
