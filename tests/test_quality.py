@@ -15,13 +15,20 @@ def cbox():
 
 
 def test_levels_map_to_params_monotonically(cbox):
-    """draft <= default <= high in voxels, R and direct samples, each step raising something;
-    ``default`` on the Cornell box (light 13 voxels wide at 64) is today's default solve."""
+    """draft <= default <= high in voxels and direct samples, and in the work of the line
+    set-up (elements x directions: resolution^2 x the direction count); R itself need not
+    grow (``high`` takes R 4 at 192 voxels, where the voxel bounds the error: see
+    :data:`~mitsuba_discrad.solve.quality.LEVELS`).  ``default`` on the Cornell box (light 13
+    voxels wide at 64) is today's default solve."""
+    from mitsuba_discrad.transport.directions import direction_count
+
     ps = [Q.choose_params(cbox, q) for q in Q.QUALITIES]
-    keys = ("resolution", "sphere_radius", "direct_samples")
+    keys = ("resolution", "direct_samples")
     for a, b in zip(ps, ps[1:], strict=False):
         assert all(getattr(a, k) <= getattr(b, k) for k in keys)
-        assert any(getattr(a, k) < getattr(b, k) for k in keys)
+        assert a.resolution < b.resolution
+        assert (a.resolution ** 2 * direction_count(a.sphere_radius)
+                < b.resolution ** 2 * direction_count(b.sphere_radius))
     d, today = ps[1], Params()
     assert (d.resolution, d.sphere_radius, d.direct_samples) == \
         (today.resolution, today.sphere_radius, today.direct_samples)
@@ -35,7 +42,7 @@ def test_small_light_refines_the_voxel():
     f = Q.scene_features(room)
     assert p.resolution == 102
     assert f["smallest_emitter"] / (f["longest_side"] / p.resolution) >= Q.EMITTER_VOXELS
-    assert Q.choose_params(room, "high").resolution == Q.LEVELS["high"].resolution  # 128 > 102
+    assert Q.choose_params(room, "high").resolution == Q.LEVELS["high"].resolution  # 192 > 102
 
 
 def test_unknown_level_names_the_parameter(cbox):

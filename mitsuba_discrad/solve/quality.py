@@ -72,11 +72,16 @@ class Level:
         return max(1, round(self.direct_share * DEFAULT_DIRECT_SAMPLES))
 
 
-#: the quality levels, coarsest first (``discrad solve --quality``)
+#: the quality levels, coarsest first (``discrad solve --quality``).  ``high``: at 192 voxels
+#: the voxel, not the direction count, bounds the error (Fibonacci nodes, rim facets; largest
+#: shape error against 2^20-sample path shape references, Mitsuba's ``cornell_box()`` / the
+#: bundled Cornell box): 128 and R 6 0.60% / 0.37%, 160 and R 6 0.54%, 192 and R 4 0.44% /
+#: 0.31%, 192 and R 6 0.44%, 224 and R 4 0.47%; 192 and R 4 solved in 11.1 s where path's
+#: 1024-spp 256x256 image took 21.1 s (one run, quiet machine).
 LEVELS = {
     "draft": Level(32, 4.0, 0.25),
     "default": Level(64, 6.0, 1.0),
-    "high": Level(128, 6.0, 1.0),
+    "high": Level(192, 4.0, 1.0),
 }
 QUALITIES = tuple(LEVELS)
 #: an area emitter is at least this many voxels across (its sqrt(area))
