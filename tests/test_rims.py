@@ -101,3 +101,20 @@ def test_rim_edges_of_a_cube(mi):
     sq = load_scene({"type": "scene", "r": {"type": "rectangle"}, "light": light}).shapes[0]
     rim = rims.rim_edges(sq.V, sq.F, sq.N, np.zeros(len(sq.F), np.int64), 0.1)
     assert rim.sum() == 4
+
+
+def test_no_rims_beside_another_shape():
+    """A gap narrower than a voxel stays closed: an element with another shape in its voxel or
+    a neighbouring one keeps its box.  The room's lamp (a 16-gon 1 cm inside the top of its
+    shade) gets no rim facets at resolution 64; cut to its facets it opened that ring to the
+    lines and the ceiling came out +4.4 / +5.8 / +6.9% against path (+1.1 / +1.6 / +2.1%
+    without)."""
+    vox = np.array([[0, 0, 0], [0, 0, 1], [5, 5, 5], [5, 5, 5], [9, 9, 9]])
+    eshape = np.array([0, 1, 0, 0, 2])
+    near = rims.near_other_shapes(vox, eshape, np.arange(5))
+    assert near.tolist() == [True, True, False, False, False]
+    room = load_scene("room")
+    els = voxelize(room, resolution=64)
+    lamp = els.shape == els.shape_ids.index("lamp")
+    assert not np.diff(els.rim_start)[lamp].any()
+    assert np.diff(els.rim_start).any()  # others keep theirs (the table's edges, ...)

@@ -31,12 +31,23 @@ boundary), or more than two, or two whose normals differ by more than :data:`RIM
 facets meet on the crease, so the two cut elements leave no gap).  A gentle crease of a curved
 mesh is left alone: its elements' planes are averages, offset from the facets, and cutting both
 at the crease could open a gap between them.  Elements with more than :data:`RIM_MAX_FACETS`
-facets (a dense mesh's boundary) keep their box.  Every other element has no rim facets and the
-line test is the box test alone, as before.
+facets (a dense mesh's boundary) keep their box, and so do elements with a facet tilted by more
+than :data:`RIM_FLAT_DEG` against their plane (a curved shell's: its facets project onto the
+element's averaged plane squashed, and the union of those projections could leave gaps between
+neighbouring elements).  Nor are rims cut where another shape lies in the element's voxel
+or a neighbouring one (:func:`near_other_shapes`): a gap narrower than a voxel stays closed,
+as the voxels close it.  The bundled room's lamp, a 16-gon of radius 9 cm 1 cm inside the top
+of its shade, cut to its facets, opened that 1 cm ring to the lines: the ceiling then gathered
+through it the voxel-averaged inside of the shade, much brighter than its rim just there, and
+came out +4.4 / +5.8 / +6.9% against path (+1.1 / +1.6 / +2.1% with no rims at all, +0.0 /
++0.4 / +0.8% with the lamp's rims left out; the room's image at 128 spp relMSE 3.7e-4, 2.6e-4,
+2.1e-4; with this rule +1.1 / +1.6 / +2.1% and 2.7e-4).  Every other element has no rim
+facets and the line test is the box test alone, as before.
 
 Measured: those false hits 0 (all shapes); rho (A_new - A_old)(L - E) on the ceiling -1.5 /
 -1.8 / -2.2% of its radiance (RGB; -1.4 / -1.6 / -2.0 of it from the tall block); the solve's
-ceiling against path (Fibonacci directions, ``/tmp/s5/fib.py``) +0.93 / +1.48 / +1.74% ->
+ceiling against path (Fibonacci directions, 2^20-sample path shape references) +0.93 / +1.48
+/ +1.74% ->
 -1.09 / -0.63 / -0.77% at resolution 64, +0.65 / +1.14 / +1.25 -> -0.32 / +0.13 / +0.06 at 128;
 the floor's view factor to a plate turned about its normal +9.1% -> +1.4% of Lambert's
 (``tests/test_rims.py``).
@@ -44,10 +55,14 @@ the floor's view factor to a plate turned about its normal +9.1% -> +1.4% of Lam
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Creases sharper than this (degrees between the two facets' normals) are rims.
 RIM_CREASE_DEG = 30.0
+#: Elements with a facet tilted more than this (degrees) against their plane keep their box.
+RIM_FLAT_DEG = 1.0
 #: Elements with more facets than this keep their box (no rim test).
 RIM_MAX_FACETS = 16
 #: Tolerance of the in-facet test, in voxels (facets of one element overlap by this much).
@@ -124,7 +139,8 @@ def _segments_meet_boxes(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.nd
 
 def rim_facets(V: np.ndarray, F: np.ndarray, N: np.ndarray, fshape: np.ndarray,
                tri: np.ndarray, inv: np.ndarray, n: np.ndarray, bmin: np.ndarray,
-               bmax: np.ndarray, h: float):
+               bmax: np.ndarray, h: float, vox: np.ndarray | None = None,
+               eshape: np.ndarray | None = None):
     """The rim facets of every element, as in-plane edge functions (module docstring).
 
     Parameters
@@ -138,6 +154,9 @@ def rim_facets(V: np.ndarray, F: np.ndarray, N: np.ndarray, fshape: np.ndarray,
         Element boxes.
     h : float
         Voxel size.
+    vox, eshape : (ne, 3) int64 and (ne,) int, optional
+        Voxel and shape of every element: an element with another shape's element in its
+        voxel or a neighbouring one keeps its box (:func:`near_other_shapes`).
 
     Returns
     -------
@@ -166,16 +185,48 @@ def rim_facets(V: np.ndarray, F: np.ndarray, N: np.ndarray, fshape: np.ndarray,
         a, b = T[pf[s], k], T[pf[s], (k + 1) % 3]
         meet = _segments_meet_boxes(a, b, bmin[pe[s]] - grow, bmax[pe[s]] + grow)
         flag[pe[s[meet]]] = True
+    if vox is not None and flag.any():
+        flag[flag] = ~near_other_shapes(vox, eshape, np.flatnonzero(flag))
     # all the facets of those elements (their union is what the line test keeps)
     sel = flag[inv]
     pair = np.unique(inv[sel].astype(np.int64) * nt + tri[sel])
     pe, pf = pair // nt, pair % nt
-    keep = (np.bincount(pe, minlength=ne) <= RIM_MAX_FACETS)[pe]
+    # flat elements only: a facet tilted against the element's plane (a curved shell's) projects
+    # onto it squashed, and the union of such projections leaves gaps between elements
+    curved = np.zeros(ne, bool)
+    curved[pe[np.abs(np.einsum("ij,ij->i", N[pf], n[pe])) < math.cos(math.radians(
+        RIM_FLAT_DEG))]] = True
+    keep = (np.bincount(pe, minlength=ne) <= RIM_MAX_FACETS)[pe] & ~curved[pe]
     pe, pf = pe[keep], pf[keep]
     rows, ok = _edge_functions(T[pf], n[pe], RIM_TOL * h)
     pe, rows = pe[ok], rows[ok]
     np.cumsum(np.bincount(pe, minlength=ne), out=start[1:])
     return start, rows
+
+
+def near_other_shapes(vox: np.ndarray, eshape: np.ndarray, which: np.ndarray) -> np.ndarray:
+    """Whether an element of another shape lies in the voxel of each element ``which`` or in
+    one of its 26 neighbours, (len(which),) bool.
+
+    ``vox`` (ne, 3) int: every element's voxel; ``eshape`` (ne,): its shape.
+    """
+    v = np.asarray(vox, np.int64) - vox.min(0) + 1  # one voxel of margin for the neighbours
+    dims = v.max(0) + 2
+
+    def key(ijk):
+        return (ijk[..., 0] * dims[1] + ijk[..., 1]) * dims[2] + ijk[..., 2]
+
+    pairs = np.unique(key(v) * (int(eshape.max()) + 1) + eshape)  # (voxel, shape), each once
+    pk = pairs // (int(eshape.max()) + 1)
+    uk, first, count = np.unique(pk, return_index=True, return_counts=True)
+    smin = pairs[first] % (int(eshape.max()) + 1)  # the voxel's one shape when count == 1
+    near = np.zeros(len(which), bool)
+    for o in np.stack(np.meshgrid(*[[-1, 0, 1]] * 3, indexing="ij"), -1).reshape(-1, 3):
+        nk = key(v[which] + o)
+        i = np.minimum(np.searchsorted(uk, nk), len(uk) - 1)
+        hit = uk[i] == nk
+        near |= hit & ((count[i] > 1) | (smin[i] != eshape[which]))
+    return near
 
 
 def _edge_functions(Tf: np.ndarray, ne_: np.ndarray, tol: float):

@@ -33,7 +33,7 @@ import numpy as np
 from ..errors import DiscradError, ParameterError
 from ..scene.materials import eval_emission, eval_reflectance
 from ..scene.model import SceneModel
-from . import rims, voxel_kernels
+from . import rims, texture_means, voxel_kernels
 
 #: The 26 lattice directions (unit), used to bin facet orientations.
 LATTICE_DIRS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
@@ -265,16 +265,24 @@ def voxelize(scene: SceneModel, resolution: int | None = None, voxel_size: float
     S = len(scene.shapes)
     uniq, inv = _element_keys(grid, T, N, fshape, tri, P, S)
     ne = len(uniq)
-    # reflectance and emission: evaluated at the samples (textures are not averaged per face)
+    # reflectance and emission at the samples; a texture's mean over each sample's patch
     rho_s, E_s = _sample_values(scene, fshape, fface, tri, bary)
+    rho_s, cover = texture_means.patch_means(scene, fshape, fface, tri, bary, T, N, delta, rho_s)
     # area-weighted sums per element (np.bincount(inv, weights=w * x) of each column, fused)
     area, pw, nsum, rw, Ew = voxel_kernels.element_sums(inv, tri, w, P, N, rho_s, E_s, ne)
     p, rho, E = pw / area[:, None], rw / area[:, None], Ew / area[:, None]
+    if cover is not None:  # a textured element's reflectance: its samples by the patch covered
+        wc = w * cover
+        den = np.bincount(inv, weights=wc, minlength=ne)
+        rho = np.where(den[:, None] > 0, np.stack(
+            [np.bincount(inv, weights=wc * rho_s[:, c], minlength=ne) for c in range(3)], 1) /
+            np.maximum(den, 1e-300)[:, None], rho)
     n = nsum / np.maximum(np.linalg.norm(nsum, axis=1, keepdims=True), 1e-300)
     vox = grid.unkey(uniq // (S * 26))
     bmin, bmax = _element_boxes(grid, T, tri, P, inv, ne, vox, delta)
-    rim_start, rim = rims.rim_facets(V, F, N, fshape, tri, inv, n, bmin, bmax, grid.h)
     shape = ((uniq // 26) % S).astype(np.int32)
+    rim_start, rim = rims.rim_facets(V, F, N, fshape, tri, inv, n, bmin, bmax, grid.h, vox,
+                                     shape)
     obin = uniq % 26
     side = np.zeros(ne, np.int8)
     arrays = {"vox": vox, "uniq": uniq, "p": p, "n": n, "area": area, "rho": rho, "E": E,
