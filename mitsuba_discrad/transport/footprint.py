@@ -31,7 +31,14 @@ written directly, ``F`` bit-identical to the scipy code's); on the Cornell box (
 0.022 s where ``cKDTree`` and scipy's matrices took 0.070 s (best of 7, alternating, one
 process, 2 loaded cores).
 
-The default radius is 2 voxels.  Measured (``reports/subdivision/``, 160x160 at 64 spp against two
+The default radius is 1 voxel (issue 14; it was 2).  The blur moves light away from where the
+gather peaks (a concave edge, where the neighbouring surface fills half the view) and that
+darkens the next bounce: on Mitsuba's ``cornell_box()`` against 2^22-sample path shape
+references the largest shape error was 1.00% at resolution 64 with a radius of 2, 0.84% with
+1, 0.83% with none; at 192 voxels and R 4 0.52%, 0.32%, 0.30%.  ``discrad render``'s default
+image (128 spp, 2^27-sample references) with a radius of 1 against 2: the Cornell box relMSE
+6.19e-5 against 6.79e-5, the room 2.645e-4 against 2.670e-4.  Earlier, with a radius of 2
+(``reports/subdivision/``, 160x160 at 64 spp against two
 1024-spp path references, finest display): relMSE on ``room`` 0.0108 without, 0.0100 with it,
 on the Cornell box 3.09e-4 and 3.06e-4 (at a radius of 3, with a first version of the selection:
 0.0097 and 3.15e-4); the voxel-to-
@@ -62,7 +69,7 @@ PLANE_TOL = 0.25
 #: The disc's radius is at most this fraction of sqrt(surface area / pi) (shape and side).
 SURFACE_FRACTION = 0.25
 #: Default radius (voxel sizes, ``--footprint``); 0 turns the footprint off.
-DEFAULT_FOOTPRINT = 2.0
+DEFAULT_FOOTPRINT = 1.0
 
 
 def footprint_matrix(els: Elements, radius: float) -> sp.csr_matrix:
