@@ -37,9 +37,10 @@ NEW_SCENES = {
 
 # brightness ratio hybrid / path measured at the settings of test_new_scene_like_path_low_res
 # (the courtyard's door and windows and the room's picture lie 1 cm / 5 mm in front of a wall:
-# at resolution 20, voxels of 80 cm / 20 cm, the wall around them is too dark)
+# at resolution 20, voxels of 80 cm / 20 cm, the wall around them is too dark; the textured
+# room was 0.9209 before its samples took their texture patch's mean, issue 14)
 MEASURED = {"courtyard": 0.9194, "instances": 1.0029, "ortho-blocks": 0.9826,
-            "spot-stage": 0.9882, "textured-room": 0.9209}
+            "spot-stage": 0.9882, "textured-room": 0.9647}
 TOL = 0.10  # |ratio - 1| at these low settings
 DRIFT = 0.03  # |ratio - MEASURED|: a regression guard
 

@@ -175,11 +175,17 @@ def test_thin_wall_does_not_leak():
 
 
 def test_agrees_with_lines_on_cornell_box():
-    """Same elements and directions: per-shape means within 1% (measured: at most 0.40%)."""
+    """Same elements and directions: per-shape means within 1% (measured: at most 0.40%).
+
+    The sphere method tests the elements' boxes only, not the rim facets of
+    :mod:`mitsuba_discrad.voxels.rims`, so both run without them here (with them the lines'
+    ceiling is 3.6-4.9% darker at this resolution, and closer to path)."""
+    from dataclasses import replace
+
     from mitsuba_discrad.solve.direct import direct_radiance
 
     scene = load_scene("cornell-box")
-    els = voxelize(scene, 32)
+    els = replace(voxelize(scene, 32), rim_start=None, rim=None)
     D = direct_radiance(scene.mi_scene, els, 16)
     Tl = lines.build(els, *discrete_sphere(6, half=True, nodes="surfel"))
     Ts = sphere.build(els, *discrete_sphere(6, nodes="surfel"))

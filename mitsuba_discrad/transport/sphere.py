@@ -11,7 +11,10 @@ built with :class:`~mitsuba_discrad.transport.PairAccumulator` (rows normalised 
 Hit rules (the same as :mod:`.lines`, so that both methods agree):
 
 * ``j`` is met if the ray crosses ``j``'s plane (through ``p_j``, normal ``n_j``) at ``t > 0``
-  inside ``j``'s box (half-open ``[box_min, box_max)``, flat axes closed);
+  inside ``j``'s box (half-open ``[box_min, box_max)``, flat axes closed); the rim facets that
+  :mod:`.lines` also requires there (:mod:`..voxels.rims`) are not tested here yet, so this
+  method keeps the box's reach past a turned face's edge (on the Cornell box at resolution 32
+  its ceiling is 3.6-4.9% brighter than the lines' with their rims);
 * ``j`` is skipped if it belongs to the receiver's own surface (``group``), if it is the other
   side of the receiver's own shape in the receiver's voxel or one touching it (neighbouring facets
   of a thin curved shell: the ray meets the plane of the next facet's back inside that facet's
