@@ -24,7 +24,8 @@ from .sweeps import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
 DEFAULT_SPHERE_RADIUS = 6.0
 #: the direction set (:func:`..transport.directions.discrete_sphere`): Fibonacci nodes, the
 #: surfel set's count without its axis bias.  Measured against the surfel nodes at the default
-#: resolution and R (2^20-sample path shape references; images: ``discrad render``'s defaults,
+#: resolution and R, before the rim facets and the 1-voxel footprint (2^20-sample path shape
+#: references; images: ``discrad render``'s defaults,
 #: 128 spp, 2^27-sample references): Mitsuba's ``cornell_box()`` largest shape error 2.61% ->
 #: 1.80%, the bundled Cornell box 2.26% -> 1.69%, the room's image relMSE 3.04e-4 -> 2.61e-4,
 #: the Cornell box's image 6.46e-5 -> 6.55e-5 (level); the courtyard's tree trunk 5.8% -> 7.1%;

@@ -33,7 +33,9 @@ CONFIG = {
                                     ["room", "default"], ["textured-room", "draft"],
                                     ["textured-room", "default"], ["spot-stage", "draft"],
                                     ["spot-stage", "default"]],
-                           "ref_samples": 1 << 19, "max_ref_stderr": 0.01},
+                           # 2^19 samples left the room's table-top at +-0.64%: too noisy to
+                           # check a factor 2 on errors of 1-3%
+                           "ref_samples": 1 << 21, "max_ref_stderr": 0.005},
         "image-resolution": {"sizes": [128, 256, 512],
                              "ref_spp": {"128": 1024, "256": 1024, "512": 512},
                              "path_spp": [4, 16, 64, 256], "repeats": 2,
