@@ -175,17 +175,12 @@ def test_thin_wall_does_not_leak():
 
 
 def test_agrees_with_lines_on_cornell_box():
-    """Same elements and directions: per-shape means within 1% (measured: at most 0.40%).
-
-    The sphere method tests the elements' boxes only, not the rim facets of
-    :mod:`mitsuba_discrad.voxels.rims`, so both run without them here (with them the lines'
-    ceiling is 3.6-4.9% darker at this resolution, and closer to path)."""
-    from dataclasses import replace
-
+    """Same elements and directions: per-shape means within 1% (measured: at most 0.40%;
+    with both testing the rim facets of :mod:`mitsuba_discrad.voxels.rims`: 0.42%)."""
     from mitsuba_discrad.solve.direct import direct_radiance
 
     scene = load_scene("cornell-box")
-    els = replace(voxelize(scene, 32), rim_start=None, rim=None)
+    els = voxelize(scene, 32)
     D = direct_radiance(scene.mi_scene, els, 16)
     Tl = lines.build(els, *discrete_sphere(6, half=True, nodes="surfel"))
     Ts = sphere.build(els, *discrete_sphere(6, nodes="surfel"))

@@ -11,10 +11,8 @@ built with :class:`~mitsuba_discrad.transport.PairAccumulator` (rows normalised 
 Hit rules (the same as :mod:`.lines`, so that both methods agree):
 
 * ``j`` is met if the ray crosses ``j``'s plane (through ``p_j``, normal ``n_j``) at ``t > 0``
-  inside ``j``'s box (half-open ``[box_min, box_max)``, flat axes closed); the rim facets that
-  :mod:`.lines` also requires there (:mod:`..voxels.rims`) are not tested here yet, so this
-  method keeps the box's reach past a turned face's edge (on the Cornell box at resolution 32
-  its ceiling is 3.6-4.9% brighter than the lines' with their rims);
+  inside ``j``'s box (half-open ``[box_min, box_max)``, flat axes closed) and, where ``j`` has
+  rim facets (:mod:`..voxels.rims`), inside one of them, as in :mod:`.lines`;
 * ``j`` is skipped if it belongs to the receiver's own surface (``group``), if it is the other
   side of the receiver's own shape in the receiver's voxel or one touching it (neighbouring facets
   of a thin curved shell: the ray meets the plane of the next facet's back inside that facet's
@@ -103,6 +101,12 @@ class _Device:
         self.coarse = mi.Int32(bm.coarse)
         self.start = mi.UInt32(np.maximum(bm.start, 0).astype(np.uint32))
         self.count = mi.UInt32(bm.count.astype(np.uint32))
+        # rim facets (voxels.rims): element j's rows rim_start[j] .. rim_start[j + 1], each
+        # three edge functions (m_x, m_y, m_z, o - tau), 12 float64
+        self.has_rims = els.rim_start is not None
+        if self.has_rims:
+            self.RS = mi.UInt32(els.rim_start.astype(np.uint32))
+            self.RIM = F(np.ascontiguousarray(els.rim, np.float64).ravel())
 
     def march(self, recv: np.ndarray, oidx: np.ndarray, didx: np.ndarray):
         """Source of each ray: (k,) int32 (element, -1 escaped, -2 blocked), and its steps."""
@@ -166,6 +170,22 @@ def _march(dev, recv, oidx, didx):
             fac = dn < 0
             ok = ((gj != gi) & ~other_side & (dr.dot(pj - pi_, ni) > 0) & (dr.abs(dn) > 1e-7)
                   & (t > 0) & ((t > eps) | fac) & dr.all((X >= lo) & (X < hi)))
+            if dev.has_rims:  # a hit in the box of an element with rim facets: inside one
+                q = dr.gather(U, dev.RS, j, ok)
+                q1 = dr.gather(U, dev.RS, j + 1, ok)
+                inside = q1 <= q
+                while dr.hint(ok & ~inside & (q < q1), max_iterations=-1):
+                    r = q * 12
+                    e0 = (X.x * dr.gather(F, dev.RIM, r) + X.y * dr.gather(F, dev.RIM, r + 1)
+                          + X.z * dr.gather(F, dev.RIM, r + 2) >= dr.gather(F, dev.RIM, r + 3))
+                    e1 = (X.x * dr.gather(F, dev.RIM, r + 4) + X.y * dr.gather(F, dev.RIM, r + 5)
+                          + X.z * dr.gather(F, dev.RIM, r + 6) >= dr.gather(F, dev.RIM, r + 7))
+                    e2 = (X.x * dr.gather(F, dev.RIM, r + 8) + X.y * dr.gather(F, dev.RIM, r + 9)
+                          + X.z * dr.gather(F, dev.RIM, r + 10)
+                          >= dr.gather(F, dev.RIM, r + 11))
+                    inside |= e0 & e1 & e2
+                    q += 1
+                ok &= inside
             close = dr.abs(t - t_b) <= eps
             better = ok & (~found | (t < t_b - eps) | (close & (
                 (fac & ~facing_b) | (~(fac ^ facing_b) & (t < t_b)))))
