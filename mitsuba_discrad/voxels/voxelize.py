@@ -265,18 +265,23 @@ def voxelize(scene: SceneModel, resolution: int | None = None, voxel_size: float
     S = len(scene.shapes)
     uniq, inv = _element_keys(grid, T, N, fshape, tri, P, S)
     ne = len(uniq)
-    # reflectance and emission at the samples; a texture's mean over each sample's patch
+    # reflectance and emission at the samples
     rho_s, E_s = _sample_values(scene, fshape, fface, tri, bary)
-    rho_s, cover = texture_means.patch_means(scene, fshape, fface, tri, bary, T, N, delta, rho_s)
     # area-weighted sums per element (np.bincount(inv, weights=w * x) of each column, fused)
     area, pw, nsum, rw, Ew = voxel_kernels.element_sums(inv, tri, w, P, N, rho_s, E_s, ne)
     p, rho, E = pw / area[:, None], rw / area[:, None], Ew / area[:, None]
-    if cover is not None:  # a textured element's reflectance: its samples by the patch covered
-        wc = w * cover
-        den = np.bincount(inv, weights=wc, minlength=ne)
-        rho = np.where(den[:, None] > 0, np.stack(
-            [np.bincount(inv, weights=wc * rho_s[:, c], minlength=ne) for c in range(3)], 1) /
-            np.maximum(den, 1e-300)[:, None], rho)
+    # a textured shape's elements: the texture's mean over the element, not at its samples
+    if any(s.textured for s in scene.shapes):
+        bins = _face_bins(N)
+
+        def key_of(f, X):
+            return voxel_kernels.sample_keys(
+                T, f, X, np.asarray(grid.origin, np.float64), float(grid.h),
+                np.asarray(grid.dims, np.int64), fshape.astype(np.int64), bins, S)
+
+        ti, t_rho, t_area = texture_means.element_means(scene, fshape, fface, T, A, tri, key_of,
+                                                         uniq, area)
+        rho[ti], area[ti] = t_rho, t_area
     n = nsum / np.maximum(np.linalg.norm(nsum, axis=1, keepdims=True), 1e-300)
     vox = grid.unkey(uniq // (S * 26))
     bmin, bmax = _element_boxes(grid, T, tri, P, inv, ne, vox, delta)
@@ -348,18 +353,23 @@ def _element_keys(grid: Grid, T, N, fshape, tri, P, S: int):
     the sorted distinct keys and each sample's index into them."""
     # voxel of each sample; a sample exactly on a voxel face (a facet edge on a grid plane) goes
     # to the side of its own facet: nudge it a hair towards the facet's centroid
-    # orientation bin of each face (in blocks of faces: no (m, 26) temporary)
-    bins = np.concatenate([np.argmax(N[i:i + 65536] @ LATTICE_DIRS.T, axis=1)
-                           for i in range(0, len(N), 65536)] or [np.zeros(0, np.int64)])
     ekey = voxel_kernels.sample_keys(T, tri, P, np.asarray(grid.origin, np.float64),
                                      float(grid.h), np.asarray(grid.dims, np.int64),
-                                     fshape.astype(np.int64), bins.astype(np.int64), S)
+                                     fshape.astype(np.int64), _face_bins(N), S)
     # np.unique(ekey, return_inverse=True), by hashing: few distinct keys, many samples
     first, idx = voxel_kernels.dedup(ekey)
     order = np.argsort(first)
     rank = np.empty(len(first), np.int64)
     rank[order] = np.arange(len(first))
     return first[order], rank[idx]
+
+
+def _face_bins(N: np.ndarray) -> np.ndarray:
+    """Orientation bin of every face, (m,) int64: the nearest of :data:`LATTICE_DIRS` (in
+    blocks of faces: no (m, 26) temporary)."""
+    return np.concatenate([np.argmax(N[i:i + 65536] @ LATTICE_DIRS.T, axis=1)
+                           for i in range(0, len(N), 65536)]
+                          or [np.zeros(0, np.int64)]).astype(np.int64)
 
 
 def _sample_values(scene: SceneModel, fshape, fface, tri, bary):
