@@ -320,3 +320,8 @@ def test_undifferentiable_bump_texture_is_one_error_line(mi, tmp_path):
     with pytest.raises(SceneError, match="eval_1_grad") as ex:
         load_scene(_scene(tmp_path, bsdf))
     assert "\n" not in str(ex.value) and "'floor'" in str(ex.value)
+    # while the error is kept, the refused scene's plugins are gone: another scene renders
+    # (its traceback held the refused bump map alive, and every later render failed on it)
+    other = mi.load_file(str(_scene(tmp_path, '<bsdf type="diffuse"/>', name="other")))
+    img = mi.render(other, integrator=mi.load_dict({"type": "path"}), spp=1)
+    assert np.isfinite(np.array(img)).all()

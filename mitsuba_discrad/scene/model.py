@@ -267,6 +267,24 @@ def load_mitsuba_scene(scene, **params):
 
 
 def load_scene(scene, *, tessellation: int = DEFAULT_TESSELLATION, **params) -> SceneModel:
+    """Import a Mitsuba scene as a :class:`SceneModel` (:func:`_load_scene`).
+
+    A refused scene's error is raised afresh, from this frame: the traceback of the first one
+    holds the frames that hold the Mitsuba scene, and while anything keeps that traceback (a
+    test's ``pytest.raises``, a caller that stores the error) its plugins stay registered, and
+    Mitsuba's virtual calls over every BSDF then reach a refused one: a bump map whose texture
+    cannot be differentiated made every later render of the process fail with
+    ``Texture::eval_1_grad(): not implemented``.
+    """
+    err = None
+    try:
+        return _load_scene(scene, tessellation=tessellation, **params)
+    except SceneError as e:
+        err = SceneError(str(e))
+    raise err
+
+
+def _load_scene(scene, *, tessellation: int = DEFAULT_TESSELLATION, **params) -> SceneModel:
     """Import a Mitsuba scene as a :class:`SceneModel`.
 
     Parameters

@@ -88,7 +88,7 @@ def element_means(scene: SceneModel, fshape: np.ndarray, fface: np.ndarray, T: n
         if not len(faces):
             continue
         budget = min(max(POINTS_PER_SAMPLE * int(counts[si]), MIN_POINTS), MAX_POINTS)
-        n = max(1, math.ceil(math.sqrt(budget / len(faces))))
+        n = max(1, math.floor(math.sqrt(budget / len(faces))))  # at most the budget
         bary = subtriangle_centroids(n)
         k = len(bary)
         f = np.repeat(faces, k)
