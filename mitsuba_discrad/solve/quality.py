@@ -40,8 +40,9 @@ estimate's dict).  ``reports/figure-error-estimate/`` checks it against the true
 path on the bundled scenes.
 
 **Target error** (:func:`solve_to_target`): from the ``draft`` level up, the voxel count is
-doubled (and R raised with it, as from draft to high) until the estimate falls below the
-target, at most :data:`TARGET_STEPS` solves; the last solve is returned with what was tried.
+doubled (R raised with it as from draft to high: both R 4 since issue 14, so it stays) until
+the estimate falls below the target, at most :data:`TARGET_STEPS` solves; the last solve is
+returned with what was tried.
 """
 
 from __future__ import annotations
