@@ -46,18 +46,10 @@ def _textures(bsdf) -> dict:
     """The :data:`DIFFUSE_PARAMS` textures of a ``principled`` BSDF (by its traversal)."""
     import mitsuba as mi
 
-    class _Get(mi.TraversalCallback):
-        def __init__(self):
-            mi.TraversalCallback.__init__(self)
-            self.found = {}
+    from .materials import children
 
-        def put(self, name, value, flags, cpptype=None):
-            if name in DIFFUSE_PARAMS and isinstance(value, mi.Texture):
-                self.found[name] = value
-
-    cb = _Get()
-    bsdf.traverse(cb)
-    return cb.found
+    return {k: v for k, v in children(bsdf).items()
+            if k in DIFFUSE_PARAMS and isinstance(v, mi.Texture)}
 
 
 def _make_class():
