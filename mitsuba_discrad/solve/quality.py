@@ -74,11 +74,12 @@ class Level:
 
 
 #: the quality levels, coarsest first (``discrad solve --quality``).  ``high``: at 192 voxels
-#: the voxel, not the direction count, bounds the error (Fibonacci nodes, rim facets; largest
-#: shape error against 2^20-sample path shape references, Mitsuba's ``cornell_box()`` / the
-#: bundled Cornell box): 128 and R 6 0.60% / 0.37%, 160 and R 6 0.54%, 192 and R 4 0.44% /
-#: 0.31%, 192 and R 6 0.44%, 224 and R 4 0.47%; 192 and R 4 solved in 11.1 s where path's
-#: 1024-spp 256x256 image took 21.1 s (one run, quiet machine).
+#: the voxel, not the direction count, bounds the error (Fibonacci nodes, rim facets, the
+#: footprint's radius still 2; largest shape error against 2^20-sample path shape references,
+#: Mitsuba's ``cornell_box()`` / the bundled Cornell box): 128 and R 6 0.60% / 0.37%, 160 and
+#: R 6 0.54%, 192 and R 4 0.44% / 0.31%, 192 and R 6 0.44%, 224 and R 4 0.47%.  With the
+#: 1-voxel footprint, 192 and R 4: 0.32% / 0.26% (2^22 / 2^21 samples), solved in 9.5 s where
+#: path's 1024-spp 256x256 image took 21.9 s (one run, quiet machine).
 LEVELS = {
     "draft": Level(32, 4.0, 0.25),
     "default": Level(64, 6.0, 1.0),
