@@ -78,6 +78,8 @@ import warnings
 
 import numpy as np
 
+from .traversal import children
+
 #: BSDF classes whose lobes Mitsuba samples apart correctly (not probed, see
 #: :func:`splits_lobes`)
 PLAIN_BSDFS = ("SmoothDiffuse", "SmoothPlastic", "RoughPlastic", "SmoothConductor",
@@ -85,24 +87,6 @@ PLAIN_BSDFS = ("SmoothDiffuse", "SmoothPlastic", "RoughPlastic", "SmoothConducto
 
 #: BSDFs that only perturb the shading frame of a nested BSDF (Mitsuba class names)
 FRAME_WRAPPERS = ("BumpMap", "NormalMap")
-
-
-def children(obj) -> dict:
-    """The Mitsuba objects a Mitsuba object holds (nested BSDFs, textures), by parameter name."""
-    import mitsuba as mi
-
-    class _Children(mi.TraversalCallback):
-        def __init__(self):
-            mi.TraversalCallback.__init__(self)
-            self.found = {}
-
-        def put(self, name, value, flags, cpptype=None):
-            if isinstance(value, mi.Object):
-                self.found[name] = value
-
-    cb = _Children()
-    obj.traverse(cb)
-    return cb.found
 
 
 def radiosity_bsdf(bsdf):

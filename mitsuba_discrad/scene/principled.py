@@ -46,7 +46,7 @@ def _textures(bsdf) -> dict:
     """The :data:`DIFFUSE_PARAMS` textures of a ``principled`` BSDF (by its traversal)."""
     import mitsuba as mi
 
-    from .materials import children
+    from .traversal import children
 
     return {k: v for k, v in children(bsdf).items()
             if k in DIFFUSE_PARAMS and isinstance(v, mi.Texture)}
