@@ -55,17 +55,30 @@ _OFF = 1 << 31  # line key: (qu + off) * 2^32 + (qv + off)
 
 
 @njit(nogil=True, cache=True)
-def _bounds(c, half, u, v, s, shift0, shift1, i):
-    """The candidate lattice points of element ``i``: ``u0 .. u1`` x ``v0 .. v1``, those inside
-    the projection of its box (widened by 1e-9 cell)."""
-    c0, c1, c2 = c[i, 0], c[i, 1], c[i, 2]
-    h0, h1, h2 = half[i, 0], half[i, 1], half[i, 2]
-    cu = (c0 * u[0] + c1 * u[1] + c2 * u[2] - shift0) / s
-    cv = (c0 * v[0] + c1 * v[1] + c2 * v[2] - shift1) / s
-    ru = (h0 * abs(u[0]) + h1 * abs(u[1]) + h2 * abs(u[2])) / s
-    rv = (h0 * abs(v[0]) + h1 * abs(v[1]) + h2 * abs(v[2])) / s
-    return (np.int64(math.ceil(cu - ru - 1e-9)), np.int64(math.floor(cu + ru + 1e-9)),
-            np.int64(math.ceil(cv - rv - 1e-9)), np.int64(math.floor(cv + rv + 1e-9)))
+def _bounds(cT, hT, u, v, s, shift0, shift1):
+    """The candidate lattice points of every element: ``B[0] .. B[1]`` x ``B[2] .. B[3]``
+    (4, n) float64, those inside the projection of its box (widened by 1e-9 cell).
+
+    ``cT, hT`` (3, n) are the boxes' centres and half extents, one row per axis: a loop that
+    reads them so and multiplies by ``1 / s`` took 0.43x the time of one that read ``(n, 3)``
+    rows and divided by ``s`` (the bounds only select the candidates of the exact test, with
+    a margin of 1e-9 cell against rounding)."""
+    n = cT.shape[1]
+    B = np.empty((4, n))
+    si = 1.0 / s
+    u0, u1, u2, v0, v1, v2 = u[0], u[1], u[2], v[0], v[1], v[2]
+    a0, a1, a2, b0, b1, b2 = abs(u0), abs(u1), abs(u2), abs(v0), abs(v1), abs(v2)
+    cx, cy, cz, hx, hy, hz = cT[0], cT[1], cT[2], hT[0], hT[1], hT[2]
+    for i in range(n):
+        cu = (cx[i] * u0 + cy[i] * u1 + cz[i] * u2 - shift0) * si
+        cv = (cx[i] * v0 + cy[i] * v1 + cz[i] * v2 - shift1) * si
+        ru = (hx[i] * a0 + hy[i] * a1 + hz[i] * a2) * si
+        rv = (hx[i] * b0 + hy[i] * b1 + hz[i] * b2) * si
+        B[0, i] = np.ceil(cu - ru - 1e-9)
+        B[1, i] = np.floor(cu + ru + 1e-9)
+        B[2, i] = np.ceil(cv - rv - 1e-9)
+        B[3, i] = np.floor(cv + rv + 1e-9)
+    return B
 
 
 @njit(nogil=True, cache=True)
@@ -81,31 +94,33 @@ def _inside_rim(rim, r0, r1, x0, x1, x2):
 
 
 @njit(nogil=True, cache=True)
-def entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, rim_start, rim, omega, u, v, s,
-            shift0, shift1, tol):
+def entries(ndw, nu_, nv_, np_, cT, hT, box_min, box_max, rim_start, rim, omega, u, v, s,
+            shift0, shift1, tol, per=-1):
     """Every (element, line) pair whose centre ray meets the element's box, in element order,
     then lattice ``qu``, then ``qv`` (the order of the numpy code).
 
-    ``ndw, nu_, nv_`` are ``n . omega, n . u, n . v`` and ``np_ = n . p`` per element; ``c``,
-    ``half`` the centre and half-extent of each element's box.  The candidate lattice points
+    ``ndw, nu_, nv_`` are ``n . omega, n . u, n . v`` and ``np_ = n . p`` per element; ``cT``,
+    ``hT`` (3, n) the centre and half-extent of each element's box.  The candidate lattice points
     are those inside the box's projection (widened by 1e-9 cell, :func:`_bounds`); each is then
     tested exactly, and a hit in the box of an element with rim facets (``rim_start``, ``rim``:
     :mod:`..voxels.rims`) must also lie inside one of them (:func:`_inside_rim`; a second
-    pass over that element's hits, which leaves the box test's loop as it was).  Two passes:
-    the first finds and counts the candidates, so that the output
-    arrays are allocated once at their final capacity (growing them inside the loop made numba
-    count references to them for every element: 1.5x the time).  Returns ``e, qu, qv, t``.
+    pass over that element's hits, which leaves the box test's loop as it was).  The output
+    arrays are allocated once (growing them inside the loop made numba count references to
+    them for every element: 1.5x the time), for ``per`` candidates an element
+    (:func:`candidates_bound`), or, with ``per < 0``, for the candidates counted by a first
+    pass over the elements (which took 38% of this kernel's time).  Returns ``e, qu, qv, t``
+    and whether every element fitted (``per`` too small: call again with ``per = -1``).
     """
     n = len(ndw)
-    lim = np.zeros((n, 4), np.int64)  # u0, u1, v0, v1; empty (0, -1, 0, -1) where skipped
-    cap = 0
-    for i in range(n):
-        if abs(ndw[i]) > 1e-7:
-            u0, u1, v0, v1 = _bounds(c, half, u, v, s, shift0, shift1, i)
-            cap += max(u1 - u0 + 1, 0) * max(v1 - v0 + 1, 0)
-            lim[i, 0], lim[i, 1], lim[i, 2], lim[i, 3] = u0, u1, v0, v1
-        else:
-            lim[i, 1] = lim[i, 3] = -1
+    B = _bounds(cT, hT, u, v, s, shift0, shift1)
+    if per >= 0:
+        cap = n * per
+    else:
+        cap = 0
+        for i in range(n):
+            if abs(ndw[i]) > 1e-7:
+                cap += (max(np.int64(B[1, i]) - np.int64(B[0, i]) + 1, 0)
+                        * max(np.int64(B[3, i]) - np.int64(B[2, i]) + 1, 0))
     e = np.empty(cap, np.int64)
     qu = np.empty(cap, np.int64)
     qv = np.empty(cap, np.int64)
@@ -116,10 +131,15 @@ def entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, rim_start, rim, omega
     w0, w1, w2 = omega[0], omega[1], omega[2]
     flat_tol = 2 * tol
     for i in range(n):
-        u0, u1, v0, v1 = lim[i, 0], lim[i, 1], lim[i, 2], lim[i, 3]
+        di = ndw[i]
+        if not abs(di) > 1e-7:
+            continue
+        u0, u1 = np.int64(B[0, i]), np.int64(B[1, i])
+        v0, v1 = np.int64(B[2, i]), np.int64(B[3, i])
         if u1 < u0 or v1 < v0:
             continue
-        di = ndw[i]
+        if k + (u1 - u0 + 1) * (v1 - v0 + 1) > cap:
+            return e[:0], qu[:0], qv[:0], t[:0], False
         pi, nui, nvi = np_[i], nu_[i], nv_[i]
         # the box test of the numpy code: x >= min - tol and (x < max - tol, or x <= max + tol
         # on a flat axis), each bound computed as there
@@ -162,7 +182,19 @@ def entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, rim_start, rim, omega
                 if _inside_rim(rim, r0, r1, x0, x1, x2):
                     qu[k], qv[k], t[k] = qu[j], qv[j], tt
                     k += 1
-    return e[:k], qu[:k], qv[:k], t[:k]
+    return e[:k], qu[:k], qv[:k], t[:k], True
+
+
+def candidates_bound(half: np.ndarray, s: float) -> int:
+    """At most how many lattice points of spacing ``s`` :func:`_bounds` gives an element
+    whose box has the half extents ``half`` (3, n): the box's projection has a radius
+    ``r = h . |u| / s <= |h| / s`` along each lattice axis, so ``floor(c + r + 1e-9) -
+    ceil(c - r - 1e-9) + 1 <= floor(2 r + 2e-9) + 1`` points along it (4 for voxel-sized
+    boxes and lines one voxel apart)."""
+    if half.shape[1] == 0:
+        return 0
+    r = float(np.sqrt(np.max(np.einsum("ij,ij->j", half, half)))) / s
+    return (math.floor(2 * r + 1e-6) + 1) ** 2
 
 
 @njit(nogil=True, cache=True)
@@ -284,15 +316,19 @@ def find_sources(e, line, t, d, grp, shp, sde, ijk, P, Nn, eps, max_skip):
 
 
 @njit(nogil=True, cache=True)
-def direction(ndw, nu_, nv_, np_, c, half, box_min, box_max, rim_start, rim, omega, u, v, s,
-              shift0, shift1, tol, eps, grp, shp, sde, ijk, P, Nn, area, wscale, max_skip):
+def direction(ndw, nu_, nv_, np_, cT, hT, box_min, box_max, rim_start, rim, omega, u, v, s,
+              shift0, shift1, tol, eps, grp, shp, sde, ijk, P, Nn, area, wscale, max_skip,
+              per=-1):
     """One direction end to end: entries, sorted, their sources and weights.
 
     Returns ``e, line, t, src, w`` in the sorted order and the number of non-empty lines;
-    ``w = wscale / area_e`` with ``wscale = weight s^2 / pi``.
+    ``w = wscale / area_e`` with ``wscale = weight s^2 / pi``.  ``per``: :func:`entries`.
     """
-    e, qu, qv, t = entries(ndw, nu_, nv_, np_, c, half, box_min, box_max, rim_start, rim, omega,
-                           u, v, s, shift0, shift1, tol)
+    e, qu, qv, t, ok = entries(ndw, nu_, nv_, np_, cT, hT, box_min, box_max, rim_start, rim,
+                               omega, u, v, s, shift0, shift1, tol, per)
+    if not ok:
+        e, qu, qv, t, ok = entries(ndw, nu_, nv_, np_, cT, hT, box_min, box_max, rim_start,
+                                   rim, omega, u, v, s, shift0, shift1, tol, -1)
     k = len(e)
     dk = np.empty(k)
     for j in range(k):
@@ -405,7 +441,9 @@ _DEBRUIJN_INDEX = np.array([
 @njit(nogil=True, cache=True)
 def coalesce(indptr, cols, vals, scale, rlo, rhi, n):
     """Rows ``rlo <= r < rhi`` of ``diag(scale) A``: each row's samples summed by source, in
-    bucket order.  Returns the row lengths, column indices (sorted per row) and values.
+    bucket order, written in place: the rows' column indices (sorted per row) and values
+    follow each other in ``cols, vals`` from ``indptr[rlo]`` on (a row's output never reaches
+    past the start of the next row's input).  Returns the row lengths and their sum.
 
     The sources of a row are sorted with a bitmap of the columns when the row's column range
     spans at most 4 bitmap words per sample (a scan of the words between its smallest and
@@ -420,8 +458,7 @@ def coalesce(indptr, cols, vals, scale, rlo, rhi, n):
     one = np.uint64(1)
     nrow = np.zeros(rhi - rlo, np.int64)
     base = indptr[rlo]
-    out_idx = np.empty(indptr[rhi] - base, np.int32)
-    out_val = np.empty(indptr[rhi] - base)
+    out_idx, out_val = cols[base:indptr[rhi]], vals[base:indptr[rhi]]
     m = 0
     for r in range(rlo, rhi):
         m0 = m
@@ -451,13 +488,13 @@ def coalesce(indptr, cols, vals, scale, rlo, rhi, n):
                     x ^= low
                 bits[q] = 0
         else:
-            for j in range(j0, j1):
+            for j in range(j0, j1):  # out_idx[m] is cols[base + m], m <= j - base: read first
                 cj = cols[j]
+                acc[cj] += vals[j]
                 if not seen[cj]:
                     seen[cj] = True
                     out_idx[m] = cj
                     m += 1
-                acc[cj] += vals[j]
             out_idx[m0:m].sort()  # in place: no array per row
             for q in range(m0, m):
                 cj = out_idx[q]
@@ -465,4 +502,11 @@ def coalesce(indptr, cols, vals, scale, rlo, rhi, n):
                 acc[cj] = 0.0
                 seen[cj] = False
         nrow[r - rlo] = m - m0
-    return nrow, out_idx[:m], out_val[:m]
+    return nrow, m
+
+
+@njit(nogil=True, cache=True)
+def shift_left(a, src, dst, count):
+    """``a[dst:dst + count] = a[src:src + count]`` for ``dst <= src`` (overlap allowed)."""
+    for j in range(count):
+        a[dst + j] = a[src + j]

@@ -75,10 +75,12 @@ class _Setup:
         self.tol = 1e-9 * els.grid.h
         self.eps = 1e-4 * els.grid.h  # entries closer than this along the ray touch each other
         lo, hi = els.box_min, els.box_max
-        self.c = 0.5 * (lo + hi)
-        self.half = 0.5 * (hi - lo)
+        # the boxes' centres and half extents, (3, n): :func:`.line_kernels._bounds`
+        self.cT = np.ascontiguousarray((0.5 * (lo + hi)).T)
+        self.hT = np.ascontiguousarray((0.5 * (hi - lo)).T)
         # n . p of each element; the numpy code took it per entry with the same einsum
         self.np_ = np.einsum("ij,ij->i", els.n, els.p)
+        self.per = K.candidates_bound(self.hT, self.s)
         # rim facets (voxels.rims): none when the elements have none
         if els.rim_start is None:
             self.rim_start, self.rim = np.zeros(len(els) + 1, np.int64), np.zeros((0, 3, 4))
@@ -93,10 +95,10 @@ class _Setup:
         # numpy code took per entry), then the kernel
         s2 = self.s ** 2
         return K.direction(
-            els.n @ omega, els.n @ u, els.n @ v, self.np_, self.c, self.half, els.box_min,
+            els.n @ omega, els.n @ u, els.n @ v, self.np_, self.cT, self.hT, els.box_min,
             els.box_max, self.rim_start, self.rim, omega, u, v, self.s, self.shift[0],
             self.shift[1], self.tol, self.eps, els.group, els.shape, els.side, els.ijk, els.p,
-            els.n, els.area, weight * s2 / np.pi, max_skip)
+            els.n, els.area, weight * s2 / np.pi, max_skip, self.per)
 
 
 def line_entries(els: Elements, omega: np.ndarray, spacing: float):
@@ -115,9 +117,9 @@ def line_entries(els: Elements, omega: np.ndarray, spacing: float):
     """
     S = _Setup(els, spacing)
     u, v = orthonormal_basis(omega)
-    e, qu, qv, t = K.entries(
-        els.n @ omega, els.n @ u, els.n @ v, S.np_, S.c, S.half, els.box_min, els.box_max,
-        S.rim_start, S.rim, omega, u, v, S.s, S.shift[0], S.shift[1], S.tol)
+    e, qu, qv, t, _ = K.entries(
+        els.n @ omega, els.n @ u, els.n @ v, S.np_, S.cT, S.hT, els.box_min, els.box_max,
+        S.rim_start, S.rim, omega, u, v, S.s, S.shift[0], S.shift[1], S.tol, S.per)
     return e, K.line_keys(qu, qv), t
 
 
@@ -244,9 +246,15 @@ def _assemble(hits, counts: np.ndarray, scale: np.ndarray, n: int, pool,
     parts = list(pool.map(rows, range(len(bounds) - 1)))
     ptr = np.zeros(n + 1, np.int64)
     np.cumsum(np.concatenate([p[0] for p in parts]), out=ptr[1:])
-    idx = np.concatenate([p[1] for p in parts])
-    val = np.concatenate([p[2] for p in parts])
-    itype = np.int32 if len(val) < 2**31 else np.int64
-    A = sp.csr_matrix((val, idx.astype(itype, copy=False), ptr.astype(itype)), shape=(n, n))
+    # each range was coalesced in place from its first bucket on: move them together
+    for k in range(1, len(parts)):
+        src, dst, m = indptr[bounds[k]], ptr[bounds[k]], parts[k][1]
+        if dst < src:
+            K.shift_left(cols, src, dst, m)
+            K.shift_left(vals, src, dst, m)
+    nnz = int(ptr[-1])
+    itype = np.int32 if nnz < 2**31 else np.int64
+    A = sp.csr_matrix((vals[:nnz], cols[:nnz].astype(itype, copy=False), ptr.astype(itype)),
+                      shape=(n, n))
     A.has_sorted_indices = True
     return A
