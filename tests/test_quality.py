@@ -1,5 +1,6 @@
 """Quality levels and the solve's error estimate (:mod:`mitsuba_discrad.solve.quality`)."""
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -53,12 +54,11 @@ def test_unknown_level_names_the_parameter(cbox):
 
 
 def test_estimate_within_a_factor_2_of_the_true_error(cbox):
-    """Cornell box at resolution 24, R 3 (estimate from a solve at 12 with rotated directions)
-    against path's per-shape means (2^18 samples per shape, cached; its standard error is
-    at most 0.39% of the mean, left-out channels above 1%).  Measured: true largest error 6.9%
-    (ceiling B), estimate 3.8% (ceiling B): x0.55, near the edge of the factor 2 the issue asks
-    for, which is the tolerance (the estimate is low at coarse resolutions, see
-    ``reports/figure-error-estimate/``)."""
+    """Cornell box at resolution 24, R 3 (estimate from solves at 12 and 6 with rotated
+    directions) against path's per-shape means (2^18 samples per shape, cached; its standard
+    error is at most 0.39% of the mean, left-out channels above 1%).  Measured: true largest
+    error 1.82% (back wall R), estimate 1.84% (short block G, observed order 1.00): x1.01; the
+    factor 2 the issue asks for is the tolerance (``reports/figure-error-estimate/``)."""
     from mitsuba_discrad.compare.stability.error_estimate import (
         cached_shape_radiance,
         true_errors,
@@ -69,7 +69,8 @@ def test_estimate_within_a_factor_2_of_the_true_error(cbox):
     r = solve_scene(cbox, Params(resolution=24, sphere_radius=3.0, direct_samples=64))
     e = Q.error_estimate(cbox, r)
     true = Q.largest(true_errors(r, ref, 0.01))
-    assert e["coarse_resolution"] == 12 and e["cost"] > 0
+    assert e["coarse_resolution"] == 12 and e["coarser_resolution"] == 6 and e["cost"] > 0
+    assert Q.ORDER_RANGE[0] <= e["order"] <= Q.ORDER_RANGE[1]
     assert 0.5 <= e["max"] / true["value"] <= 2.0, (e["max"], true)
     assert set(e["per_shape"]) == {s.id for s in cbox.shapes}
 
@@ -89,3 +90,26 @@ def test_quality_flags_bad_values_exit_2(tmp_path, args, msg):
     lines = [x for x in res.output.splitlines() if x.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:") and msg in lines[0], res.output
     assert not (tmp_path / "s").exists()
+
+
+def test_observed_order_of_a_known_convergence():
+    """Shape means that converge as ``h^p`` give back ``p`` (clamped to [1, 2]); a coarsest
+    solve closer to the fine one than the middle one (not yet asymptotic) gives 1."""
+    L = 2.0
+
+    def means(h, p):
+        return {"a": np.full(3, L * (1 + 0.1 * h ** p)), "b": np.full(3, L * (1 - 0.05 * h ** p))}
+
+    for p, want in ((1.5, 1.5), (1.0, 1.0), (3.0, 2.0), (0.5, 1.0)):
+        fine, mid, coarse = means(0.1, p), means(0.2, p), means(0.4, p)
+        per = Q.relative_differences(mid, fine)
+        assert Q.observed_order(mid, coarse, fine, per) == pytest.approx(want, abs=1e-9)
+    fine, mid = means(0.1, 1.0), means(0.2, 1.0)
+    per = Q.relative_differences(mid, fine)
+    assert Q.observed_order(mid, fine, fine, per) == 1.0
+    # a shape that oscillates (N/4 on the other side of N/2 than N) is left out of the order
+    fine, mid, coarse = means(0.1, 1.5), means(0.2, 1.5), means(0.4, 1.5)
+    coarse["b"] = 2 * mid["b"] - fine["b"] - 10 * (mid["b"] - fine["b"])
+    assert not Q.monotone(mid, coarse, fine, "b", 0) and Q.monotone(mid, coarse, fine, "a", 0)
+    per = Q.relative_differences(mid, fine)
+    assert Q.observed_order(mid, coarse, fine, per) == pytest.approx(1.5, abs=1e-9)

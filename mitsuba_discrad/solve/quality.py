@@ -22,22 +22,37 @@ element, so they follow the chosen voxel).
 the default direct samples), and no flag at all is exactly :class:`.pipeline.Params`'s defaults;
 ``draft`` takes a quarter of the direct samples.
 
-**Error estimate** (:func:`error_estimate`).  The solve is repeated at half the voxel count, with
-the discrete directions turned by a random rotation (``Params.rotation``) and another direct-light
-seed, and the estimate of the finer solve's relative error is, per shape and channel,
+**Error estimate** (:func:`error_estimate`).  The solve is repeated at half and at a quarter of
+the voxel count, each with the discrete directions turned by another random rotation
+(``Params.rotation``) and another direct-light seed.  Richardson's estimate of the finer solve's
+relative error, per shape and channel, is
 
-.. math::  \hat e = \left| \bar L_{N/2,\,\mathcal R\Omega} / \bar L_N - 1 \right|
+.. math::  \hat e = \frac{\left| \bar L_{N/2} / \bar L_N - 1 \right|}{2^p - 1}, \qquad
+           p = \operatorname{clamp}\left(\log_2 \frac{\sum |\bar L_{N/4} - \bar L_{N/2}|
+               / \bar L_N}{\sum |\bar L_{N/2} - \bar L_N| / \bar L_N},\ 1,\ 2\right)
 
-(``bar L``: the shape's area-mean outgoing radiance).  If the error fell like the voxel size
-(first order), the coarse solve's error would be twice the fine one's and ``hat e`` would be
-exactly the fine solve's error; the rotation adds the error of the direction set's alignment
-with the scene (on the Cornell box at resolution 48 a rotation moves the ceiling by 0.5%, more
-than raising R from 6 to 9), the other seed the direct light's noise.  The reported number is the
+(``bar L``: the shape's area-mean outgoing radiance): if the error falls like ``h^p``, the coarse
+solve's error is ``2^p`` times the fine one's and their difference ``2^p - 1`` times it.  The
+order is observed over the whole scene, the sums taken over the lit channels that converge
+monotonically (the two differences of the same sign), and kept between 1 and 2; a channel that
+oscillates is not in the asymptotic range and keeps ``p = 1`` (``hat e`` = the difference
+itself: the safe side).  The rotation adds the error of the direction set's alignment with the
+scene (on the Cornell box at resolution 48 a rotation moves the ceiling by 0.5%, more than
+raising R from 6 to 9), the other seed the direct light's noise.  The reported number is the
 largest ``hat e`` over the shapes and channels that are lit (a channel under 1e-3 of the
 brightest non-emitting shape's mean is left out: a relative error of nothing says nothing).
-Cost: one solve with 1/4 of the elements, measured 0.2-0.35x of the solve (``cost`` in the
-estimate's dict).  ``reports/figure-error-estimate/`` checks it against the true error versus
-path on the bundled scenes.
+
+Against path (``reports/figure-error-estimate/``, 2^21 samples per shape, the bundled scenes)
+the estimate is within a factor 2 of the true largest error in 7 of 9 runs; both misses
+overstate it: the Cornell box at default (x2.07: its largest difference, the red wall's blue,
+oscillates) and the textured room at draft (x4.0: its ceiling, 1 cm above the light, is 7.9% off
+at 16 voxels and 1.6% at 32).  With ``p = 1`` everywhere (the first version) it was 6 of 9, the
+textured room at default x3.8 (its error falls about as the square of the voxel since its
+elements take the texture's area means; observed order 1.83: x1.49).  The order taken over every
+channel, oscillating ones included, also scored 7 of 9, but the room at draft then came out
+x0.26 (order 2: its walls converge fast while the table top, lit through the lampshade's
+inside, does not converge at these resolutions).  Cost: two solves with 1/4 and 1/16 of the
+elements (``cost`` in the estimate's dict: their seconds over the solve's).
 
 **Target error** (:func:`solve_to_target`): from the ``draft`` level up, the voxel count is
 doubled (R raised with it as from draft to high: both R 4 since issue 14, so it stays) until
@@ -160,30 +175,71 @@ def largest(per_shape: dict[str, list]) -> dict:
     return best
 
 
-def coarse_params(params: Params, resolution: int) -> Params:
-    """The estimate's second solve: half the voxel count, rotated directions, another seed."""
-    return replace(params, resolution=max(4, resolution // 2), voxel_size=None,
-                   rotation=params.rotation + 1, seed=params.seed + 1)
+def coarse_params(params: Params, resolution: int, level: int = 1) -> Params:
+    """The estimate's ``level``-th coarser solve: ``2^level`` times fewer voxels along the
+    longest side, directions turned by another rotation, another seed."""
+    return replace(params, resolution=max(4, resolution >> level), voxel_size=None,
+                   rotation=params.rotation + level, seed=params.seed + level)
+
+
+#: the observed order of convergence of :func:`error_estimate` is kept in this range
+ORDER_RANGE = (1.0, 2.0)
+
+
+def monotone(coarse: dict, coarser: dict, fine: dict, sid: str, c: int) -> bool:
+    """Whether channel ``c`` of shape ``sid`` moves the same way from ``N/4`` to ``N/2`` as from
+    ``N/2`` to ``N`` (converging from one side, not oscillating)."""
+    a = float(coarser[sid][c] - coarse[sid][c])
+    b = float(coarse[sid][c] - fine[sid][c])
+    return a * b > 0
+
+
+def observed_order(coarse: dict, coarser: dict, fine: dict, per: dict) -> float:
+    """The scene's order of convergence ``p`` from the shape means of three solves at ``N``,
+    ``N/2`` and ``N/4`` (:func:`shape_means`), over the channels that ``per`` (the fine-to-coarse
+    :func:`relative_differences`) keeps and that converge monotonically (:func:`monotone`),
+    clamped to :data:`ORDER_RANGE` (its lower end when there are none)."""
+    d_fine = d_coarse = 0.0
+    for sid, row in per.items():
+        for c, v in enumerate(row):
+            if v is None or sid not in coarser or not monotone(coarse, coarser, fine, sid, c):
+                continue
+            d_fine += v
+            d_coarse += abs(float(coarser[sid][c] - coarse[sid][c])) / float(fine[sid][c])
+    lo, hi = ORDER_RANGE
+    if not (d_fine > 0 and d_coarse > 0):
+        return lo
+    return float(min(max(math.log2(d_coarse / d_fine), lo), hi))
 
 
 def error_estimate(model: SceneModel, result: Result, progress=None) -> dict:
     """The estimated relative error of ``result`` per shape and channel (see the module
-    docstring): ``{max, shape, channel, per_shape, coarse_resolution, seconds, cost, method}``.
+    docstring): ``{max, shape, channel, per_shape, order, coarse_resolution,
+    coarser_resolution, seconds, cost, method}``.
     """
     t = time.perf_counter()
-    coarse = solve_scene(model, coarse_params(result.params, result.elements.grid.resolution),
-                         progress=progress)
+    n = result.elements.grid.resolution
+    coarse = solve_scene(model, coarse_params(result.params, n, 1), progress=progress)
+    coarser = solve_scene(model, coarse_params(result.params, n, 2), progress=progress)
     seconds = time.perf_counter() - t
     emitting = {s.id for s in model.shapes if s.emitting}
-    per = relative_differences(shape_means(coarse), shape_means(result), emitting)
+    fine, mid, far = shape_means(result), shape_means(coarse), shape_means(coarser)
+    diff = relative_differences(mid, fine, emitting)
+    p = observed_order(mid, far, fine, diff)
+    per = {sid: [None if v is None else
+                 v / (2 ** p - 1) if sid in far and monotone(mid, far, fine, sid, c) else v
+                 for c, v in enumerate(row)]
+           for sid, row in diff.items()}
     worst = largest(per)
     total = result.seconds.get("total") or float("nan")
     return {"max": worst["value"], "shape": worst["shape"], "channel": worst["channel"],
-            "per_shape": per, "coarse_resolution": coarse.elements.grid.resolution,
-            "coarse_elements": len(coarse.elements), "seconds": seconds,
-            "cost": seconds / total,
-            "method": "relative difference to a solve at half the resolution with rotated "
-                      "directions"}
+            "per_shape": per, "order": p, "coarse_resolution": coarse.elements.grid.resolution,
+            "coarse_elements": len(coarse.elements),
+            "coarser_resolution": coarser.elements.grid.resolution,
+            "seconds": seconds, "cost": seconds / total,
+            "method": "Richardson's estimate from solves at half and a quarter of the "
+                      "resolution with rotated directions (order observed over the channels "
+                      "that converge monotonically, kept in [1, 2]; 1 for the others)"}
 
 
 def solve_with_estimate(model: SceneModel, params: Params, progress=None) -> Result:
