@@ -23,7 +23,13 @@ hits, together with the compiled footprint (:mod:`.footprint_kernels`), then too
 from 0.81 s to 0.73 s of CPU and from 0.46 s to 0.41 s wall on 2 threads (best of 15,
 alternating, one process, load average 3.5 on the 2 cores), ``A`` and ``F`` bit-identical;
 the assembly alone barely moved (0.106 s to 0.104 s wall): its scatter and :func:`coalesce`
-are bound by their writes and sums, not by reading the hits.
+are bound by their writes and sums, not by reading the hits.  Then (issue 14, later): the
+bounds of :func:`entries` over ``(3, n)`` arrays times ``1 / s`` (:func:`_bounds`), one pass
+with a proven bound on each element's candidates in place of the counting pass, and
+:func:`coalesce` writing in place (no second copy of ``A``, no concatenation): ``lines.build``
+on the Cornell box took 0.340 s best / 0.368 s median on 2 threads where it took 0.392 /
+0.469 s, 0.595 / 0.642 s where 0.645 / 0.804 s on one; on the room 0.214 / 0.222 s where
+0.228 / 0.284 s (8 alternating runs each, one process, ``A`` identical).
 
 Floating point follows the numpy code this replaces, operation by operation, so that every
 ``t``, every guard and every weight is bit-identical to it (numba does not contract ``a * b + c``
