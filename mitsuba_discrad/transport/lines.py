@@ -27,8 +27,9 @@ then costs O(elements x directions) gathers.  Guards measured to matter (``../sh
   blocks the ray (it gathers black); running off the end of the line gathers the environment.
 
 The loops over each direction's entries (insertion, sort along the lines, the neighbour search
-with its guards, the accumulation into ``A``) are compiled kernels (:mod:`.line_kernels`, numba);
-this module prepares their per-element inputs with numpy and runs directions on threads.
+with its guards: :mod:`.line_kernels`; the accumulation into ``A``: :mod:`.assembly_kernels`)
+are compiled kernels (numba); this module prepares their per-element inputs with numpy and runs
+directions on threads.
 
 Lines through the lattice of centre rays are continuous rays, so they cannot slip through a
 6-separating surface between two of its voxels: a surface's elements cover it without gaps.
@@ -45,6 +46,7 @@ import scipy.sparse as sp
 
 from ..voxels.voxelize import Elements
 from . import Transport
+from . import assembly_kernels as AK
 from . import line_kernels as K
 
 DEFAULT_SPACING = 1.0
@@ -197,11 +199,11 @@ def build(els: Elements, omega: np.ndarray, dOmega: np.ndarray, spacing: float =
 
     def one(d):
         e, _, _, dk, src, w, nl = S.direction(omega[d], float(dOmega[d]), max_skip)
-        return e, src, w, dk, nl, K.compact_hits(e, src, w, bounds)
+        return e, src, w, dk, nl, AK.compact_hits(e, src, w, bounds)
 
     with ThreadPoolExecutor(max_workers=threads) as pool:
         for done, (recv, src, w, dk, nl, hit) in enumerate(pool.map(one, range(len(omega)))):
-            blocked += K.reduce_direction(
+            blocked += AK.reduce_direction(
                 recv, src, w, dk, zero3 if Le is None else Le[0][done],
                 zero3 if Le is None else Le[1][done], covered, env_w, env_L, counts, scratch)
             hits.append(hit)
@@ -229,7 +231,7 @@ def _row_ranges(area: np.ndarray, threads: int) -> np.ndarray:
 def _assemble(hits, counts: np.ndarray, scale: np.ndarray, n: int, pool,
               bounds: np.ndarray) -> sp.csr_matrix:
     """``diag(scale) A`` from the hits ``(recv, src, w, start)`` of each direction (grouped by
-    the row ranges ``bounds``, :func:`.line_kernels.compact_hits`), in direction order: the
+    the row ranges ``bounds``, :func:`.assembly_kernels.compact_hits`), in direction order: the
     samples of one (receiver, source) pair are summed in that order.  Each row range is
     assembled on its own thread, from its own hits of each direction only."""
     indptr = np.zeros(n + 1, np.int64)
@@ -240,18 +242,19 @@ def _assemble(hits, counts: np.ndarray, scale: np.ndarray, n: int, pool,
 
     def rows(k):
         for recv, src, w, start in hits:
-            K.scatter_hits(recv, src, w, start[k], start[k + 1], pos, cols, vals)
-        return K.coalesce(indptr, cols, vals, scale, bounds[k], bounds[k + 1], n)
+            AK.scatter_hits(recv, src, w, start[k], start[k + 1], pos, cols, vals)
+        return AK.coalesce(indptr, cols, vals, scale, bounds[k], bounds[k + 1], n)
 
     parts = list(pool.map(rows, range(len(bounds) - 1)))
     ptr = np.zeros(n + 1, np.int64)
     np.cumsum(np.concatenate([p[0] for p in parts]), out=ptr[1:])
-    # each range was coalesced in place from its first bucket on: move them together
+    # each range was coalesced in place from its first bucket on: move them together (numpy
+    # copies overlapping slices as if through a buffer)
     for k in range(1, len(parts)):
         src, dst, m = indptr[bounds[k]], ptr[bounds[k]], parts[k][1]
         if dst < src:
-            K.shift_left(cols, src, dst, m)
-            K.shift_left(vals, src, dst, m)
+            cols[dst:dst + m] = cols[src:src + m]
+            vals[dst:dst + m] = vals[src:src + m]
     nnz = int(ptr[-1])
     itype = np.int32 if nnz < 2**31 else np.int64
     A = sp.csr_matrix((vals[:nnz], cols[:nnz].astype(itype, copy=False), ptr.astype(itype)),
