@@ -163,3 +163,55 @@ def test_specular_cornell_box_brightness(monkeypatch):
     if hasattr(pipeline, "_specular_links"):
         monkeypatch.setattr(pipeline, "_specular_links", lambda model, els, T, *a, **k: T)
     assert brightness("on") == pytest.approx(1.0, abs=0.025)
+
+
+WINDOW_ROOM = """<scene version="3.0.0">
+    <bsdf type="twosided" id="plaster"><bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf></bsdf>
+    <!-- a closed room 3 x 2.4 x 3, a thin-glass window in the left wall, daylight outside -->
+    <shape type="rectangle" id="floor"><transform name="to_world"><scale x="1.5" y="1.5"/><rotate x="1" angle="-90"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="ceil"><transform name="to_world"><scale x="1.5" y="1.5"/><rotate x="1" angle="90"/><translate y="2.4"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="back"><transform name="to_world"><scale x="1.5" y="1.2"/><translate y="1.2" z="-1.5"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="right"><transform name="to_world"><scale x="1.5" y="1.2"/><rotate y="1" angle="-90"/><translate x="1.5" y="1.2"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="front"><transform name="to_world"><scale x="1.5" y="1.2"/><rotate y="1" angle="180"/><translate y="1.2" z="1.5"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="left-lo"><transform name="to_world"><scale x="1.5" y="0.45"/><rotate y="1" angle="90"/><translate x="-1.5" y="0.45"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="left-hi"><transform name="to_world"><scale x="1.5" y="0.35"/><rotate y="1" angle="90"/><translate x="-1.5" y="2.05"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="left-a"><transform name="to_world"><scale x="0.5" y="0.4"/><rotate y="1" angle="90"/><translate x="-1.5" y="1.3" z="-1.0"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="left-b"><transform name="to_world"><scale x="0.5" y="0.4"/><rotate y="1" angle="90"/><translate x="-1.5" y="1.3" z="1.0"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="glass"><transform name="to_world"><scale x="0.5" y="0.4"/><rotate y="1" angle="90"/><translate x="-1.5" y="1.3"/></transform>
+        <bsdf type="thindielectric"><float name="int_ior" value="1.5"/></bsdf></shape>
+    <shape type="rectangle" id="sky"><transform name="to_world"><scale x="2" y="2"/><rotate y="1" angle="90"/><translate x="-3" y="1.5"/></transform>
+        <emitter type="area"><rgb name="radiance" value="6.5"/></emitter></shape>
+</scene>"""
+
+
+def test_window_room_caustic_is_a_density_over_the_disc(tmp_path):
+    """A room lit only through a window pane (all its light is the pane's caustic and its
+    bounces; after a scene written outside the project).  At 32 voxels its walls lie a sixth
+    of a voxel past voxel faces: the slivers there (550 elements under 1% of a voxel face) hold
+    no scan-conversion sample and get the token area of their edge samples, hundreds of times
+    too small, while the photons land on their true area.  Per element (``H = Phi / (pi A)``)
+    the largest read 1394x the median and the room's shapes came out +114% .. +257% against
+    path; over the footprint disc (``F H``) 3.7x and -3.0% .. +1.4% (2^18 samples per shape,
+    standard error at most 1.3%).  Tolerance 8% per shape, 10x the median."""
+    from mitsuba_discrad import load_scene
+    from mitsuba_discrad.compare.stability.error_estimate import cached_shape_radiance
+    from mitsuba_discrad.solve import quality as Q
+    from mitsuba_discrad.solve.pipeline import Params, solve_scene
+
+    path = tmp_path / "window.xml"
+    path.write_text(WINDOW_ROOM)
+    model = load_scene(str(path))
+    r = solve_scene(model, Params(resolution=32, sphere_radius=4.0))
+    els = r.elements
+    h2 = els.grid.h ** 2
+    assert np.sum(els.area < 1e-2 * h2) > 100  # the slivers are there
+    ref = cached_shape_radiance(model, 1 << 18)
+    got = Q.shape_means(r)
+    room = [k for k in got if k not in ("glass", "sky")]
+    for k in room:
+        want = np.asarray(ref[k]["mean"])
+        assert np.all(np.asarray(ref[k]["stderr"]) < 0.015 * want), k
+        assert np.all(np.abs(got[k] / want - 1) < 0.08), (k, got[k] / want)
+    # no element of the room reads far more caustic light than its surface does
+    inside = np.isin(els.shape, [els.shape_ids.index(k) for k in room]) & (els.side == 0)
+    assert r.H_caustic[inside].max() < 10 * np.median(r.H_caustic[inside & (r.H_caustic[:, 0] > 0)])

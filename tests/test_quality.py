@@ -1,6 +1,5 @@
 """Quality levels and the solve's error estimate (:mod:`mitsuba_discrad.solve.quality`)."""
 
-import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -93,23 +92,17 @@ def test_quality_flags_bad_values_exit_2(tmp_path, args, msg):
 
 
 def test_observed_order_of_a_known_convergence():
-    """Shape means that converge as ``h^p`` give back ``p`` (clamped to [1, 2]); a coarsest
-    solve closer to the fine one than the middle one (not yet asymptotic) gives 1."""
-    L = 2.0
-
-    def means(h, p):
-        return {"a": np.full(3, L * (1 + 0.1 * h ** p)), "b": np.full(3, L * (1 - 0.05 * h ** p))}
+    """Means that converge as ``h^p`` give back ``p`` (clamped to [1, 2]); means that oscillate
+    (N/4 on the other side of N/2 than N) or do not move give 1."""
+    def mean(h, p):
+        return 2.0 * (1 + 0.1 * h ** p)
 
     for p, want in ((1.5, 1.5), (1.0, 1.0), (3.0, 2.0), (0.5, 1.0)):
-        fine, mid, coarse = means(0.1, p), means(0.2, p), means(0.4, p)
-        per = Q.relative_differences(mid, fine)
-        assert Q.observed_order(mid, coarse, fine, per) == pytest.approx(want, abs=1e-9)
-    fine, mid = means(0.1, 1.0), means(0.2, 1.0)
-    per = Q.relative_differences(mid, fine)
-    assert Q.observed_order(mid, fine, fine, per) == 1.0
-    # a shape that oscillates (N/4 on the other side of N/2 than N) is left out of the order
-    fine, mid, coarse = means(0.1, 1.5), means(0.2, 1.5), means(0.4, 1.5)
-    coarse["b"] = 2 * mid["b"] - fine["b"] - 10 * (mid["b"] - fine["b"])
-    assert not Q.monotone(mid, coarse, fine, "b", 0) and Q.monotone(mid, coarse, fine, "a", 0)
-    per = Q.relative_differences(mid, fine)
-    assert Q.observed_order(mid, coarse, fine, per) == pytest.approx(1.5, abs=1e-9)
+        got = Q.observed_order(mean(0.1, p), mean(0.2, p), mean(0.4, p))
+        assert got == pytest.approx(want, abs=1e-9)
+        # the same from below
+        got = Q.observed_order(4 - mean(0.1, p), 4 - mean(0.2, p), 4 - mean(0.4, p))
+        assert got == pytest.approx(want, abs=1e-9)
+    f, c = mean(0.1, 1.5), mean(0.2, 1.5)
+    assert Q.observed_order(f, c, c - 5 * (c - f)) == 1.0  # oscillating
+    assert Q.observed_order(f, f, c) == 1.0  # no difference at all

@@ -39,6 +39,18 @@ with ``w`` the emitter sample's weight, ``beta`` the specular chain's throughput
 photon count.  Its noise: the relative standard deviation of an element's estimate is about
 ``1 / sqrt(photons deposited there)`` (a chain of equal weights), see :func:`auto_photons`.
 
+The solve then takes the photons' density over each element's footprint disc (the receiver
+footprint ``F`` of :mod:`..transport.footprint`, :func:`disc_density`): ``F H^c``, whose
+``A_k`` weights cancel the ``1 / A_k`` above, is the flux that lands in the disc over the
+disc's area.  Per element, ``A_i`` is only as good as the voxelisation's samples: an element
+that is a sliver of a facet (a wall a sixth of a voxel past a voxel face) can hold no
+scan-conversion sample, and its area is then the token weight of its edge samples, hundreds of
+times too small, while the photons land on its true area.  In a room lit through a window (a
+``thindielectric`` pane, daylight outside; a scene written outside the project), at 32 voxels
+(R 4) the largest such element read about 900 times its wall's irradiance and the room's shapes
+came out 2.1-4.6x path's mean radiance, at 64 voxels 1.06-1.30x; over the disc -3.2% .. +4.2%
+and -2.8% .. +4.7% (2^21 samples per shape; ``tests/test_caustics.py`` has a copy of the room).
+
 The deposits themselves are kept too (:func:`caustic_photons`, :class:`CausticPhotons`: hit
 point, shape, side, front normal, flux ``Phi_k``; at most ``MAX_STORED_PHOTONS``, a uniform
 random subset with its flux scaled up where there are more): the display's caustic map
@@ -175,6 +187,20 @@ def caustic_photons(mi_scene, els: Elements, shapes, photons: int, seed: int = 0
     if stats is not None:
         stats.update(st)
     return H_c, (_keep_photons(kept, keep, seed) if keep > 0 else None)
+
+
+def disc_density(H_c: np.ndarray, F) -> np.ndarray:
+    """``F H_c``: the caustic irradiance of every element over its footprint disc (``F`` the
+    row-stochastic footprint, :func:`..transport.footprint.footprint_matrix`; ``H_c`` as it is
+    when ``F`` is None, the footprint off), (n, 3).
+
+    ``F_ik = A_k K_ik / sum_j A_j K_ij`` and ``H_c,k = Phi_k / (pi A_k)`` (``Phi_k`` the flux
+    deposited on element ``k``), so ``(F H_c)_i = sum_k K_ik Phi_k / (pi sum_k A_k K_ik)``: the
+    photons' flux in the disc over its area, whatever the area of each element.
+    """
+    if F is None:
+        return H_c
+    return np.asarray(F @ H_c)
 
 
 def _keep_photons(parts: list, keep: int, seed: int) -> CausticPhotons:

@@ -17,7 +17,8 @@ from ..transport import METHODS, Transport
 from ..transport import directions as dirs
 from ..transport.footprint import DEFAULT_FOOTPRINT, widen
 from ..voxels.voxelize import DEFAULT_RESOLUTION, Elements, Grid, estimate_memory, voxelize
-from .caustics import SPECULAR_MODES, CausticPhotons, auto_photons, caustic_photons, has_specular
+from .caustics import (SPECULAR_MODES, CausticPhotons, auto_photons, caustic_photons,
+                       disc_density, has_specular)
 from .direct import DEFAULT_DIRECT_SAMPLES, DIRECT_MODES, direct_incident, environment_radiance
 from .sweeps import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
 
@@ -304,6 +305,10 @@ def _caustics(model: SceneModel, els: Elements, T: Transport, params: Params, pr
     With ``direct="discrete"`` and links, the links gather the emitters too (``S L``, as the
     discrete directions gather ``A L``): no photons.  Without links (a scene whose only
     see-through surfaces are ``null``), both ``direct`` modes take them.
+
+    With a receiver footprint (``T.F``) the photons' irradiance is estimated over each
+    element's footprint disc, ``H_c <- F H_c`` (:func:`.caustics.disc_density`), not over the
+    element alone.
     """
     if params.specular == "off" or not has_specular(model):
         return None, None, None
@@ -316,6 +321,7 @@ def _caustics(model: SceneModel, els: Elements, T: Transport, params: Params, pr
     photons = params.photons or auto_photons(len(els))
     H_c, kept = caustic_photons(model.mi_scene, els, [s.mi_shape for s in model.shapes],
                                 photons, seed=params.seed, indirect=T.S is None, stats=stats)
+    H_c = disc_density(H_c, T.F)
     seconds["caustics"] = time.perf_counter() - t
     if progress:
         progress.advance(1)

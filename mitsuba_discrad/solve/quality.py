@@ -28,31 +28,34 @@ the voxel count, each with the discrete directions turned by another random rota
 relative error, per shape and channel, is
 
 .. math::  \hat e = \frac{\left| \bar L_{N/2} / \bar L_N - 1 \right|}{2^p - 1}, \qquad
-           p = \operatorname{clamp}\left(\log_2 \frac{\sum |\bar L_{N/4} - \bar L_{N/2}|
-               / \bar L_N}{\sum |\bar L_{N/2} - \bar L_N| / \bar L_N},\ 1,\ 2\right)
+           p = \operatorname{clamp}\left(\log_2 \frac{|\bar L_{N/4} - \bar L_{N/2}|}
+               {|\bar L_{N/2} - \bar L_N|},\ 1,\ 2\right)
 
 (``bar L``: the shape's area-mean outgoing radiance): if the error falls like ``h^p``, the coarse
-solve's error is ``2^p`` times the fine one's and their difference ``2^p - 1`` times it.  The
-order is observed over the whole scene, the sums taken over the lit channels that converge
-monotonically (the two differences of the same sign), and kept between 1 and 2; a channel that
-oscillates is not in the asymptotic range and keeps ``p = 1`` (``hat e`` = the difference
-itself: the safe side).  The rotation adds the error of the direction set's alignment with the
-scene (on the Cornell box at resolution 48 a rotation moves the ceiling by 0.5%, more than
-raising R from 6 to 9), the other seed the direct light's noise.  The reported number is the
-largest ``hat e`` over the shapes and channels that are lit (a channel under 1e-3 of the
-brightest non-emitting shape's mean is left out: a relative error of nothing says nothing).
+solve's error is ``2^p`` times the fine one's and their difference ``2^p - 1`` times it.  Each
+channel's order is observed from its own two differences, where they have the same sign (it
+converges from one side), and kept between 1 and 2; a channel that oscillates is not in the
+asymptotic range and keeps ``p = 1`` (``hat e`` = the difference itself: the safe side).  The
+rotation adds the error of the direction set's alignment with the scene (on the Cornell box at
+resolution 48 a rotation moves the ceiling by 0.5%, more than raising R from 6 to 9), the other
+seed the direct light's noise.  The reported number is the largest ``hat e`` over the shapes and
+channels that are lit (a channel under 1e-3 of the brightest non-emitting shape's mean is left
+out: a relative error of nothing says nothing).
 
 Against path (``reports/figure-error-estimate/``, 2^21 samples per shape, the bundled scenes)
-the estimate is within a factor 2 of the true largest error in 7 of 9 runs; both misses
-overstate it: the Cornell box at default (x2.07: its largest difference, the red wall's blue,
-oscillates) and the textured room at draft (x4.0: its ceiling, 1 cm above the light, is 7.9% off
-at 16 voxels and 1.6% at 32).  With ``p = 1`` everywhere (the first version) it was 6 of 9, the
-textured room at default x3.8 (its error falls about as the square of the voxel since its
-elements take the texture's area means; observed order 1.83: x1.49).  The order taken over every
-channel, oscillating ones included, also scored 7 of 9, but the room at draft then came out
-x0.26 (order 2: its walls converge fast while the table top, lit through the lampshade's
-inside, does not converge at these resolutions).  Cost: two solves with 1/4 and 1/16 of the
-elements (``cost`` in the estimate's dict: their seconds over the solve's).
+the estimate is within a factor 2 of the true largest error in 8 of 9 runs (x0.57 to x1.94); the
+miss overstates it: the Cornell box at default (x2.07: its largest difference, the red wall's
+blue, oscillates, so it keeps order 1).  On Mitsuba's own ``cornell_box()`` (2^22 samples per
+shape) x0.81 at draft and x1.08 at default.  The largest estimate of each of these runs has
+order 1 (it oscillates or converges no faster); the observed order lowers the others.  Before
+the caustic photons were taken over the footprint disc (:mod:`.caustics`) the textured room
+and the spot-lit stage (a metal ball, a copper ball) had hot sliver elements, and the estimate
+was x4.0 on the textured room at draft (its ceiling 7.9% too bright at 16 voxels) and x3.8 at
+default with order 1 everywhere (x2.05 with each channel's order).  One order for the whole
+scene, observed over all its monotone channels, put ``cornell_box()`` at draft at x0.27 (order
+2 from its walls, while the small box, the largest difference, converges at order 1 and the
+ceiling not at all between 16 and 32 voxels): not kept.  Cost: two solves with 1/4 and 1/16 of
+the elements (``cost`` in the estimate's dict: their seconds over the solve's).
 
 **Target error** (:func:`solve_to_target`): from the ``draft`` level up, the voxel count is
 doubled (R raised with it as from draft to high: both R 4 since issue 14, so it stays) until
@@ -186,36 +189,23 @@ def coarse_params(params: Params, resolution: int, level: int = 1) -> Params:
 ORDER_RANGE = (1.0, 2.0)
 
 
-def monotone(coarse: dict, coarser: dict, fine: dict, sid: str, c: int) -> bool:
-    """Whether channel ``c`` of shape ``sid`` moves the same way from ``N/4`` to ``N/2`` as from
-    ``N/2`` to ``N`` (converging from one side, not oscillating)."""
-    a = float(coarser[sid][c] - coarse[sid][c])
-    b = float(coarse[sid][c] - fine[sid][c])
-    return a * b > 0
-
-
-def observed_order(coarse: dict, coarser: dict, fine: dict, per: dict) -> float:
-    """The scene's order of convergence ``p`` from the shape means of three solves at ``N``,
-    ``N/2`` and ``N/4`` (:func:`shape_means`), over the channels that ``per`` (the fine-to-coarse
-    :func:`relative_differences`) keeps and that converge monotonically (:func:`monotone`),
-    clamped to :data:`ORDER_RANGE` (its lower end when there are none)."""
-    d_fine = d_coarse = 0.0
-    for sid, row in per.items():
-        for c, v in enumerate(row):
-            if v is None or sid not in coarser or not monotone(coarse, coarser, fine, sid, c):
-                continue
-            d_fine += v
-            d_coarse += abs(float(coarser[sid][c] - coarse[sid][c])) / float(fine[sid][c])
+def observed_order(fine: float, coarse: float, coarser: float) -> float:
+    """The order of convergence ``p`` of one channel of one shape from its mean at ``N``,
+    ``N/2`` and ``N/4``: ``log2 |L_{N/4} - L_{N/2}| / |L_{N/2} - L_N|`` where the two differences
+    have the same sign (converging from one side), clamped to :data:`ORDER_RANGE`; the range's
+    lower end where they do not (oscillating, or not yet in the asymptotic range) or vanish."""
+    a, b = float(coarser - coarse), float(coarse - fine)
     lo, hi = ORDER_RANGE
-    if not (d_fine > 0 and d_coarse > 0):
+    if not a * b > 0:
         return lo
-    return float(min(max(math.log2(d_coarse / d_fine), lo), hi))
+    return float(min(max(math.log2(abs(a) / abs(b)), lo), hi))
 
 
 def error_estimate(model: SceneModel, result: Result, progress=None) -> dict:
     """The estimated relative error of ``result`` per shape and channel (see the module
-    docstring): ``{max, shape, channel, per_shape, order, coarse_resolution,
-    coarser_resolution, seconds, cost, method}``.
+    docstring): ``{max, shape, channel, order, per_shape, order_per_shape,
+    coarse_resolution, coarser_resolution, seconds, cost, method}`` (``order``: the
+    observed order of the largest one).
     """
     t = time.perf_counter()
     n = result.elements.grid.resolution
@@ -225,21 +215,25 @@ def error_estimate(model: SceneModel, result: Result, progress=None) -> dict:
     emitting = {s.id for s in model.shapes if s.emitting}
     fine, mid, far = shape_means(result), shape_means(coarse), shape_means(coarser)
     diff = relative_differences(mid, fine, emitting)
-    p = observed_order(mid, far, fine, diff)
-    per = {sid: [None if v is None else
-                 v / (2 ** p - 1) if sid in far and monotone(mid, far, fine, sid, c) else v
+    order = {sid: [None if v is None or sid not in far else
+                   observed_order(fine[sid][c], mid[sid][c], far[sid][c])
+                   for c, v in enumerate(row)]
+             for sid, row in diff.items()}
+    per = {sid: [None if v is None else v / (2 ** (order[sid][c] or 1.0) - 1)
                  for c, v in enumerate(row)]
            for sid, row in diff.items()}
     worst = largest(per)
+    p = (order[worst["shape"]]["RGB".index(worst["channel"])] or 1.0) if worst["shape"] else 1.0
     total = result.seconds.get("total") or float("nan")
     return {"max": worst["value"], "shape": worst["shape"], "channel": worst["channel"],
-            "per_shape": per, "order": p, "coarse_resolution": coarse.elements.grid.resolution,
+            "order": p, "per_shape": per, "order_per_shape": order,
+            "coarse_resolution": coarse.elements.grid.resolution,
             "coarse_elements": len(coarse.elements),
             "coarser_resolution": coarser.elements.grid.resolution,
             "seconds": seconds, "cost": seconds / total,
             "method": "Richardson's estimate from solves at half and a quarter of the "
-                      "resolution with rotated directions (order observed over the channels "
-                      "that converge monotonically, kept in [1, 2]; 1 for the others)"}
+                      "resolution with rotated directions (each channel's observed order where "
+                      "it converges monotonically, kept in [1, 2]; 1 where it does not)"}
 
 
 def solve_with_estimate(model: SceneModel, params: Params, progress=None) -> Result:
