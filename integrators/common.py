@@ -263,6 +263,21 @@ def is_null(bsdf):
     return (bsdf.flags() & int(F.All)) == int(F.Null)
 
 
+def see_through(bsdf, active):
+    """Per lane: a BSDF that blends a ``null`` lobe with smooth ones only (a ``mask``'s holes),
+    which the direct light's rays and the gather's pass by its null transmission.  A null lobe
+    beside a delta one (a ``thindielectric`` pane: its transmission is sampled as null, its
+    reflection is delta) does not count: the light through such a pane is the solve's caustic
+    photons' (``Lin_spec``, :mod:`mitsuba_discrad.solve.caustics`), which shadow rays passing it
+    counted a second time (a room lit through a window pane, daylight outside: 1.33x path's
+    brightness with the render's defaults, 1.01x with ``--direct radiosity``)."""
+    F = mi.BSDFFlags
+    flags = bsdf.flags()
+    # (``BSDFFlags.Delta`` holds ``Null`` too: the delta lobes are named one by one)
+    return (active & ~is_null(bsdf) & mi.has_flag(flags, F.Null)
+            & ~mi.has_flag(flags, F.DeltaReflection) & ~mi.has_flag(flags, F.DeltaTransmission))
+
+
 def has_null(scene) -> bool:
     """Whether any shape of ``scene`` has a BSDF with a ``null`` lobe: a pure ``null`` one
     (rays pass it) or a see-through one, a mask's blend (:func:`intersect_past_null`)."""
@@ -280,7 +295,7 @@ def _pass_decision(si, ray, on, sampler):
     pure = is_null(bsdf)
     if sampler is None:
         return on & pure, mi.Float(1.0)
-    part = on & ~pure & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Null)
+    part = see_through(bsdf, on)
     t = dr.clip(dr.mean(bsdf.eval_null_transmission(si, part)), 0.0, 1.0)
     hop = part & (sampler.next_1d(part) < t)
     scale = dr.select(part & ~hop, 1.0 / dr.maximum(1.0 - t, 1e-6), 1.0)
@@ -343,6 +358,6 @@ def _shadow_step(si, ray, hit, delta):
     see-through surface's null transmission, mean over the channels; 1 past pure ``null``)."""
     bsdf = si.bsdf(ray)
     pure = is_null(bsdf)
-    part = hit & ~pure & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Null) & ~mi.Bool(delta)
+    part = see_through(bsdf, hit) & ~mi.Bool(delta)
     t = dr.clip(dr.mean(bsdf.eval_null_transmission(si, part)), 0.0, 1.0)
     return hit & (pure | part), dr.select(part, t, 1.0)

@@ -144,7 +144,9 @@ MEDIUM = ('<medium type="homogeneous" id="fog"><rgb name="albedo" value="0.8"/>'
 #: one-pixel meters 4096 / 65536 spp both: the irradiance meter's primary rays meet the small
 #: lamp by chance, 4096 spp still vary by 30% with the seed): diffuse 0.997, twosided 0.995,
 #: plastic 0.992, roughplastic 0.993, conductor 0.993, roughconductor 1.003, dielectric 0.988,
-#: thindielectric 0.965 (both 0.929 / 0.877 before the specular links and caustic photons;
+#: thindielectric 0.971 (1.065 while the render's shadow rays passed the pane by its null
+#: transmission as well as its photons lit the floor; 0.929 / 0.877 before the specular
+#: links and caustic photons;
 #: with ``discrad render``'s defaults (direct light per pixel, one gather ray, denoised):
 #: 0.961 and 0.904, the light through the glass being the caustic photons' at 16 voxels),
 #: roughdielectric 0.928 (opaque to the radiosity: dark shadow),
