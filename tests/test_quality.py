@@ -53,11 +53,11 @@ def test_unknown_level_names_the_parameter(cbox):
 
 
 def test_estimate_within_a_factor_2_of_the_true_error(cbox):
-    """Cornell box at resolution 24, R 3 (estimate from solves at 12 and 6 with rotated
-    directions) against path's per-shape means (2^18 samples per shape, cached; its standard
-    error is at most 0.39% of the mean, left-out channels above 1%).  Measured: true largest
-    error 1.82% (back wall R), estimate 1.84% (short block G, observed order 1.00): x1.01; the
-    factor 2 the issue asks for is the tolerance (``reports/figure-error-estimate/``)."""
+    """Cornell box at resolution 24, R 3 (estimate from a solve at 12 with rotated directions)
+    against path's per-shape means (2^18 samples per shape, cached; its standard error is at
+    most 0.39% of the mean, left-out channels above 1%).  Measured: true largest error 1.82%
+    (back wall R), estimate 1.84% (short block G): x1.01; the factor 2 the issue asks for is
+    the tolerance (``reports/figure-error-estimate/``)."""
     from mitsuba_discrad.compare.stability.error_estimate import (
         cached_shape_radiance,
         true_errors,
@@ -68,8 +68,7 @@ def test_estimate_within_a_factor_2_of_the_true_error(cbox):
     r = solve_scene(cbox, Params(resolution=24, sphere_radius=3.0, direct_samples=64))
     e = Q.error_estimate(cbox, r)
     true = Q.largest(true_errors(r, ref, 0.01))
-    assert e["coarse_resolution"] == 12 and e["coarser_resolution"] == 6 and e["cost"] > 0
-    assert Q.ORDER_RANGE[0] <= e["order"] <= Q.ORDER_RANGE[1]
+    assert e["coarse_resolution"] == 12 and e["cost"] > 0
     assert 0.5 <= e["max"] / true["value"] <= 2.0, (e["max"], true)
     assert set(e["per_shape"]) == {s.id for s in cbox.shapes}
 
@@ -89,20 +88,3 @@ def test_quality_flags_bad_values_exit_2(tmp_path, args, msg):
     lines = [x for x in res.output.splitlines() if x.strip()]
     assert len(lines) == 1 and lines[0].startswith("error:") and msg in lines[0], res.output
     assert not (tmp_path / "s").exists()
-
-
-def test_observed_order_of_a_known_convergence():
-    """Means that converge as ``h^p`` give back ``p`` (clamped to [1, 2]); means that oscillate
-    (N/4 on the other side of N/2 than N) or do not move give 1."""
-    def mean(h, p):
-        return 2.0 * (1 + 0.1 * h ** p)
-
-    for p, want in ((1.5, 1.5), (1.0, 1.0), (3.0, 2.0), (0.5, 1.0)):
-        got = Q.observed_order(mean(0.1, p), mean(0.2, p), mean(0.4, p))
-        assert got == pytest.approx(want, abs=1e-9)
-        # the same from below
-        got = Q.observed_order(4 - mean(0.1, p), 4 - mean(0.2, p), 4 - mean(0.4, p))
-        assert got == pytest.approx(want, abs=1e-9)
-    f, c = mean(0.1, 1.5), mean(0.2, 1.5)
-    assert Q.observed_order(f, c, c - 5 * (c - f)) == 1.0  # oscillating
-    assert Q.observed_order(f, f, c) == 1.0  # no difference at all

@@ -159,9 +159,8 @@ def quality_options(f):
                      "error of a shape's mean radiance is below E (e.g. 0.01), at most "
                      "4 solves."),
         click.option("--error-estimate", "want_estimate", is_flag=True,
-                     help="Estimate the solve's error (two more solves at half and a "
-                     "quarter of the resolution, rotated directions: ~0.3x) into the JSON's "
-                     "error_estimate."),
+                     help="Estimate the solve's error (one more solve at half the "
+                     "resolution, rotated directions: ~0.3x) into the JSON's error_estimate."),
     ])
 
 

@@ -70,9 +70,8 @@ def solve(scene, out_dir, defines, as_json, quiet, quality, target_error, want_e
         if o.get("error_estimate"):
             e = o["error_estimate"]
             click.echo(f"error estimate: {100 * e['max']:.2f}% ({e['shape']} {e['channel']}; "
-                       f"solves at resolution {e['coarse_resolution']} and "
-                       f"{e['coarser_resolution']} with rotated directions, order "
-                       f"{e['order']:.2f}, {e['seconds']:.1f} s)", err=True)
+                       f"a solve at resolution {e['coarse_resolution']} with rotated "
+                       f"directions, {e['seconds']:.1f} s)", err=True)
         if o.get("caustics"):
             c = o["caustics"]
             click.echo(f"caustics: {c['photons']} photons, {c['deposited']} deposited through "

@@ -22,40 +22,39 @@ element, so they follow the chosen voxel).
 the default direct samples), and no flag at all is exactly :class:`.pipeline.Params`'s defaults;
 ``draft`` takes a quarter of the direct samples.
 
-**Error estimate** (:func:`error_estimate`).  The solve is repeated at half and at a quarter of
-the voxel count, each with the discrete directions turned by another random rotation
-(``Params.rotation``) and another direct-light seed.  Richardson's estimate of the finer solve's
-relative error, per shape and channel, is
+**Error estimate** (:func:`error_estimate`).  The solve is repeated at half the voxel count, with
+the discrete directions turned by a random rotation (``Params.rotation``) and another direct-light
+seed, and the estimate of the finer solve's relative error is, per shape and channel,
 
-.. math::  \hat e = \frac{\left| \bar L_{N/2} / \bar L_N - 1 \right|}{2^p - 1}, \qquad
-           p = \operatorname{clamp}\left(\log_2 \frac{|\bar L_{N/4} - \bar L_{N/2}|}
-               {|\bar L_{N/2} - \bar L_N|},\ 1,\ 2\right)
+.. math::  \hat e = \left| \bar L_{N/2,\,\mathcal R\Omega} / \bar L_N - 1 \right|
 
-(``bar L``: the shape's area-mean outgoing radiance): if the error falls like ``h^p``, the coarse
-solve's error is ``2^p`` times the fine one's and their difference ``2^p - 1`` times it.  Each
-channel's order is observed from its own two differences, where they have the same sign (it
-converges from one side), and kept between 1 and 2; a channel that oscillates is not in the
-asymptotic range and keeps ``p = 1`` (``hat e`` = the difference itself: the safe side).  The
-rotation adds the error of the direction set's alignment with the scene (on the Cornell box at
-resolution 48 a rotation moves the ceiling by 0.5%, more than raising R from 6 to 9), the other
-seed the direct light's noise.  The reported number is the largest ``hat e`` over the shapes and
-channels that are lit (a channel under 1e-3 of the brightest non-emitting shape's mean is left
-out: a relative error of nothing says nothing).
+(``bar L``: the shape's area-mean outgoing radiance).  If the error fell like the voxel size
+(first order), the coarse solve's error would be twice the fine one's and ``hat e`` would be
+exactly the fine solve's error; the rotation adds the error of the direction set's alignment
+with the scene (on the Cornell box at resolution 48 a rotation moves the ceiling by 0.5%, more
+than raising R from 6 to 9), the other seed the direct light's noise.  The reported number is the
+largest ``hat e`` over the shapes and channels that are lit (a channel under 1e-3 of the
+brightest non-emitting shape's mean is left out: a relative error of nothing says nothing).
+Cost: one solve with 1/4 of the elements, measured 0.2-0.35x of the solve (``cost`` in the
+estimate's dict).  ``reports/figure-error-estimate/`` checks it against the true error versus
+path on the bundled scenes (2^21 samples per shape): within a factor 2 in 8 of 9 runs (x0.57 to
+x1.94), the miss an overstatement (the Cornell box at default, x2.07: its largest difference,
+the red wall's blue, changes sign between 16, 32 and 64 voxels).  It was 6 of 9, with x4.0 and
+x3.8 on the textured room, until the caustic photons were taken over the footprint disc
+(:mod:`.caustics`): its metal ball's photons had made hot sliver elements, its ceiling 7.9% too
+bright at 16 voxels.  On scenes written outside the project: Mitsuba's ``cornell_box()`` x0.81
+(draft) and x1.08 (default); a room lit through a window pane x0.95 and x0.43 (its error does
+not fall between 32 and 64 voxels: 4.2%, 4.7%); a projector room x1.08 and x3.79.
 
-Against path (``reports/figure-error-estimate/``, 2^21 samples per shape, the bundled scenes)
-the estimate is within a factor 2 of the true largest error in 8 of 9 runs (x0.57 to x1.94); the
-miss overstates it: the Cornell box at default (x2.07: its largest difference, the red wall's
-blue, oscillates, so it keeps order 1).  On Mitsuba's own ``cornell_box()`` (2^22 samples per
-shape) x0.81 at draft and x1.08 at default.  The largest estimate of each of these runs has
-order 1 (it oscillates or converges no faster); the observed order lowers the others.  Before
-the caustic photons were taken over the footprint disc (:mod:`.caustics`) the textured room
-and the spot-lit stage (a metal ball, a copper ball) had hot sliver elements, and the estimate
-was x4.0 on the textured room at draft (its ceiling 7.9% too bright at 16 voxels) and x3.8 at
-default with order 1 everywhere (x2.05 with each channel's order).  One order for the whole
-scene, observed over all its monotone channels, put ``cornell_box()`` at draft at x0.27 (order
-2 from its walls, while the small box, the largest difference, converges at order 1 and the
-ceiling not at all between 16 and 32 voxels): not kept.  Cost: two solves with 1/4 and 1/16 of
-the elements (``cost`` in the estimate's dict: their seconds over the solve's).
+Richardson's estimate with an observed order (a third solve at ``N/4``, ``hat e`` divided by
+``2^p - 1``, ``p`` from the two differences, kept in [1, 2]) was tried and not kept.  With one
+order for the whole scene (over the channels that converge from one side) it scored 7 of 9
+before the caustic fix, but put ``cornell_box()`` at draft at x0.27 (order 2 from its walls,
+while its largest difference, the small box, converges at order 1).  With each channel's own
+order it matched the first-order estimate on every bundled run after the caustic fix (the
+largest difference of each run had order 1) and put the window room at draft at x0.34 (its
+8-voxel solve is 85% off, far from the asymptotic range, yet moves the same way): it can only
+lower the estimate, and where it did, it was wrong.
 
 **Target error** (:func:`solve_to_target`): from the ``draft`` level up, the voxel count is
 doubled (R raised with it as from draft to high: both R 4 since issue 14, so it stays) until
@@ -178,62 +177,30 @@ def largest(per_shape: dict[str, list]) -> dict:
     return best
 
 
-def coarse_params(params: Params, resolution: int, level: int = 1) -> Params:
-    """The estimate's ``level``-th coarser solve: ``2^level`` times fewer voxels along the
-    longest side, directions turned by another rotation, another seed."""
-    return replace(params, resolution=max(4, resolution >> level), voxel_size=None,
-                   rotation=params.rotation + level, seed=params.seed + level)
-
-
-#: the observed order of convergence of :func:`error_estimate` is kept in this range
-ORDER_RANGE = (1.0, 2.0)
-
-
-def observed_order(fine: float, coarse: float, coarser: float) -> float:
-    """The order of convergence ``p`` of one channel of one shape from its mean at ``N``,
-    ``N/2`` and ``N/4``: ``log2 |L_{N/4} - L_{N/2}| / |L_{N/2} - L_N|`` where the two differences
-    have the same sign (converging from one side), clamped to :data:`ORDER_RANGE`; the range's
-    lower end where they do not (oscillating, or not yet in the asymptotic range) or vanish."""
-    a, b = float(coarser - coarse), float(coarse - fine)
-    lo, hi = ORDER_RANGE
-    if not a * b > 0:
-        return lo
-    return float(min(max(math.log2(abs(a) / abs(b)), lo), hi))
+def coarse_params(params: Params, resolution: int) -> Params:
+    """The estimate's second solve: half the voxel count, rotated directions, another seed."""
+    return replace(params, resolution=max(4, resolution // 2), voxel_size=None,
+                   rotation=params.rotation + 1, seed=params.seed + 1)
 
 
 def error_estimate(model: SceneModel, result: Result, progress=None) -> dict:
     """The estimated relative error of ``result`` per shape and channel (see the module
-    docstring): ``{max, shape, channel, order, per_shape, order_per_shape,
-    coarse_resolution, coarser_resolution, seconds, cost, method}`` (``order``: the
-    observed order of the largest one).
+    docstring): ``{max, shape, channel, per_shape, coarse_resolution, seconds, cost, method}``.
     """
     t = time.perf_counter()
-    n = result.elements.grid.resolution
-    coarse = solve_scene(model, coarse_params(result.params, n, 1), progress=progress)
-    coarser = solve_scene(model, coarse_params(result.params, n, 2), progress=progress)
+    coarse = solve_scene(model, coarse_params(result.params, result.elements.grid.resolution),
+                         progress=progress)
     seconds = time.perf_counter() - t
     emitting = {s.id for s in model.shapes if s.emitting}
-    fine, mid, far = shape_means(result), shape_means(coarse), shape_means(coarser)
-    diff = relative_differences(mid, fine, emitting)
-    order = {sid: [None if v is None or sid not in far else
-                   observed_order(fine[sid][c], mid[sid][c], far[sid][c])
-                   for c, v in enumerate(row)]
-             for sid, row in diff.items()}
-    per = {sid: [None if v is None else v / (2 ** (order[sid][c] or 1.0) - 1)
-                 for c, v in enumerate(row)]
-           for sid, row in diff.items()}
+    per = relative_differences(shape_means(coarse), shape_means(result), emitting)
     worst = largest(per)
-    p = (order[worst["shape"]]["RGB".index(worst["channel"])] or 1.0) if worst["shape"] else 1.0
     total = result.seconds.get("total") or float("nan")
     return {"max": worst["value"], "shape": worst["shape"], "channel": worst["channel"],
-            "order": p, "per_shape": per, "order_per_shape": order,
-            "coarse_resolution": coarse.elements.grid.resolution,
-            "coarse_elements": len(coarse.elements),
-            "coarser_resolution": coarser.elements.grid.resolution,
-            "seconds": seconds, "cost": seconds / total,
-            "method": "Richardson's estimate from solves at half and a quarter of the "
-                      "resolution with rotated directions (each channel's observed order where "
-                      "it converges monotonically, kept in [1, 2]; 1 where it does not)"}
+            "per_shape": per, "coarse_resolution": coarse.elements.grid.resolution,
+            "coarse_elements": len(coarse.elements), "seconds": seconds,
+            "cost": seconds / total,
+            "method": "relative difference to a solve at half the resolution with rotated "
+                      "directions"}
 
 
 def solve_with_estimate(model: SceneModel, params: Params, progress=None) -> Result:

@@ -1,8 +1,8 @@
 """The solve's error estimate against its true error versus path, on the bundled scenes.
 
 For each (scene, quality level) of the config: :func:`..solve.quality.choose_params`, the solve
-with its estimate (:func:`..solve.quality.solve_with_estimate`: solves at half and a quarter of
-the resolution with rotated directions, Richardson's error with the observed order), and the true relative error of every shape's mean radiance
+with its estimate (:func:`..solve.quality.solve_with_estimate`: a second solve at half the
+resolution with rotated directions), and the true relative error of every shape's mean radiance
 per channel against :func:`..references.shape_radiance` (``ref_samples`` path-traced samples per
 shape, cached in ``<cache>/shapes/``).  Shapes black to the radiosity (a conductor, glass: no
 diffuse part, their light is the hybrid's to trace) and shapes that are not diffuse (plastic,
@@ -86,8 +86,7 @@ def compute_error_estimate(out: Path, cfg: dict, base: dict) -> dict:
                      "sphere_radius": r.params.sphere_radius,
                      "direct_samples": r.params.direct_samples, "elements": len(r.elements),
                      "solve_seconds": r.seconds["total"], "estimate_seconds": e["seconds"],
-                     "estimate_cost": e["cost"], "order": e["order"], "true": tm,
-                     "estimate": em,
+                     "estimate_cost": e["cost"], "true": tm, "estimate": em,
                      "ratio": em["value"] / tm["value"] if tm["value"] else None,
                      "per_shape_true": true, "per_shape_estimate": est})
     return {"rows": rows}
@@ -153,12 +152,10 @@ def verdict_error_estimate(d: dict) -> str:
     parts = "; ".join(
         f"{r['scene']} {r['level']} (resolution {r['resolution']}, R {r['sphere_radius']:g}): "
         f"true {100 * r['true']['value']:.2f}% ({r['true']['shape']} {r['true']['channel']}), "
-        f"estimate {100 * r['estimate']['value']:.2f}% (order {r.get('order', 1.0):.2f}), "
-        f"x{r['ratio']:.2f}, solve "
+        f"estimate {100 * r['estimate']['value']:.2f}%, x{r['ratio']:.2f}, solve "
         f"{r['solve_seconds']:.1f} s + estimate {r['estimate_seconds']:.1f} s"
         for r in rows)
     costs = [r["estimate_cost"] for r in rows]
-    return (f"The estimate (solves at half and a quarter of the resolution with rotated "
-            f"directions, Richardson's error with the observed order, "
+    return (f"The estimate (a solve at half the resolution with rotated directions, "
             f"{min(costs):.2f}-{max(costs):.2f}x of the solve) is within a factor 2 of the true "
             f"largest per-shape error versus path in {len(ok)} of {len(rows)} runs: {parts}.")
