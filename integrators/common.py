@@ -269,8 +269,8 @@ def see_through(bsdf, active):
     beside a delta one (a ``thindielectric`` pane: its transmission is sampled as null, its
     reflection is delta) does not count: the light through such a pane is the solve's caustic
     photons' (``Lin_spec``, :mod:`mitsuba_discrad.solve.caustics`), which shadow rays passing it
-    counted a second time (a room lit through a window pane, daylight outside: 1.33x path's
-    brightness with the render's defaults, 1.01x with ``--direct radiosity``)."""
+    counted a second time (a room lit through a window pane, daylight outside: its pixels
+    1.33x path's brightness with the render's defaults; 0.97x with this rule)."""
     F = mi.BSDFFlags
     flags = bsdf.flags()
     # (``BSDFFlags.Delta`` holds ``Null`` too: the delta lobes are named one by one)

@@ -166,20 +166,38 @@ def test_specular_cornell_box_brightness(monkeypatch):
 
 
 WINDOW_ROOM = """<scene version="3.0.0">
-    <bsdf type="twosided" id="plaster"><bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf></bsdf>
+    <bsdf type="twosided" id="plaster"><bsdf type="diffuse"><rgb name="reflectance" value="0.7"/>
+        </bsdf></bsdf>
     <!-- a closed room 3 x 2.4 x 3, a thin-glass window in the left wall, daylight outside -->
-    <shape type="rectangle" id="floor"><transform name="to_world"><scale x="1.5" y="1.5"/><rotate x="1" angle="-90"/></transform><ref id="plaster"/></shape>
-    <shape type="rectangle" id="ceil"><transform name="to_world"><scale x="1.5" y="1.5"/><rotate x="1" angle="90"/><translate y="2.4"/></transform><ref id="plaster"/></shape>
-    <shape type="rectangle" id="back"><transform name="to_world"><scale x="1.5" y="1.2"/><translate y="1.2" z="-1.5"/></transform><ref id="plaster"/></shape>
-    <shape type="rectangle" id="right"><transform name="to_world"><scale x="1.5" y="1.2"/><rotate y="1" angle="-90"/><translate x="1.5" y="1.2"/></transform><ref id="plaster"/></shape>
-    <shape type="rectangle" id="front"><transform name="to_world"><scale x="1.5" y="1.2"/><rotate y="1" angle="180"/><translate y="1.2" z="1.5"/></transform><ref id="plaster"/></shape>
-    <shape type="rectangle" id="left-lo"><transform name="to_world"><scale x="1.5" y="0.45"/><rotate y="1" angle="90"/><translate x="-1.5" y="0.45"/></transform><ref id="plaster"/></shape>
-    <shape type="rectangle" id="left-hi"><transform name="to_world"><scale x="1.5" y="0.35"/><rotate y="1" angle="90"/><translate x="-1.5" y="2.05"/></transform><ref id="plaster"/></shape>
-    <shape type="rectangle" id="left-a"><transform name="to_world"><scale x="0.5" y="0.4"/><rotate y="1" angle="90"/><translate x="-1.5" y="1.3" z="-1.0"/></transform><ref id="plaster"/></shape>
-    <shape type="rectangle" id="left-b"><transform name="to_world"><scale x="0.5" y="0.4"/><rotate y="1" angle="90"/><translate x="-1.5" y="1.3" z="1.0"/></transform><ref id="plaster"/></shape>
-    <shape type="rectangle" id="glass"><transform name="to_world"><scale x="0.5" y="0.4"/><rotate y="1" angle="90"/><translate x="-1.5" y="1.3"/></transform>
+    <shape type="rectangle" id="floor"><transform name="to_world"><scale x="1.5" y="1.5"/>
+        <rotate x="1" angle="-90"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="ceil"><transform name="to_world"><scale x="1.5" y="1.5"/>
+        <rotate x="1" angle="90"/><translate y="2.4"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="back"><transform name="to_world"><scale x="1.5" y="1.2"/>
+        <translate y="1.2" z="-1.5"/></transform><ref id="plaster"/></shape>
+    <shape type="rectangle" id="right"><transform name="to_world"><scale x="1.5" y="1.2"/>
+        <rotate y="1" angle="-90"/><translate x="1.5" y="1.2"/></transform><ref id="plaster"/>
+        </shape>
+    <shape type="rectangle" id="front"><transform name="to_world"><scale x="1.5" y="1.2"/>
+        <rotate y="1" angle="180"/><translate y="1.2" z="1.5"/></transform><ref id="plaster"/>
+        </shape>
+    <shape type="rectangle" id="left-lo"><transform name="to_world"><scale x="1.5" y="0.45"/>
+        <rotate y="1" angle="90"/><translate x="-1.5" y="0.45"/></transform><ref id="plaster"/>
+        </shape>
+    <shape type="rectangle" id="left-hi"><transform name="to_world"><scale x="1.5" y="0.35"/>
+        <rotate y="1" angle="90"/><translate x="-1.5" y="2.05"/></transform><ref id="plaster"/>
+        </shape>
+    <shape type="rectangle" id="left-a"><transform name="to_world"><scale x="0.5" y="0.4"/>
+        <rotate y="1" angle="90"/><translate x="-1.5" y="1.3" z="-1.0"/></transform>
+        <ref id="plaster"/></shape>
+    <shape type="rectangle" id="left-b"><transform name="to_world"><scale x="0.5" y="0.4"/>
+        <rotate y="1" angle="90"/><translate x="-1.5" y="1.3" z="1.0"/></transform>
+        <ref id="plaster"/></shape>
+    <shape type="rectangle" id="glass"><transform name="to_world"><scale x="0.5" y="0.4"/>
+        <rotate y="1" angle="90"/><translate x="-1.5" y="1.3"/></transform>
         <bsdf type="thindielectric"><float name="int_ior" value="1.5"/></bsdf></shape>
-    <shape type="rectangle" id="sky"><transform name="to_world"><scale x="2" y="2"/><rotate y="1" angle="90"/><translate x="-3" y="1.5"/></transform>
+    <shape type="rectangle" id="sky"><transform name="to_world"><scale x="2" y="2"/>
+        <rotate y="1" angle="90"/><translate x="-3" y="1.5"/></transform>
         <emitter type="area"><rgb name="radiance" value="6.5"/></emitter></shape>
 </scene>"""
 
@@ -218,8 +236,10 @@ def test_window_room_caustic_is_a_density_over_the_disc(tmp_path):
 
 
 WINDOW_CAMERA = """<sensor type="perspective"><float name="fov" value="60"/>
-        <transform name="to_world"><lookat origin="1.2, 1.3, 1.3" target="-0.3, 0.8, -1" up="0, 1, 0"/></transform>
-        <film type="hdrfilm"><integer name="width" value="48"/><integer name="height" value="36"/></film>
+        <transform name="to_world">
+            <lookat origin="1.2, 1.3, 1.3" target="-0.3, 0.8, -1" up="0, 1, 0"/></transform>
+        <film type="hdrfilm"><integer name="width" value="48"/><integer name="height" value="36"/>
+            </film>
     </sensor>"""
 
 

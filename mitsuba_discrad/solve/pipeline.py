@@ -17,8 +17,14 @@ from ..transport import METHODS, Transport
 from ..transport import directions as dirs
 from ..transport.footprint import DEFAULT_FOOTPRINT, widen
 from ..voxels.voxelize import DEFAULT_RESOLUTION, Elements, Grid, estimate_memory, voxelize
-from .caustics import (SPECULAR_MODES, CausticPhotons, auto_photons, caustic_photons,
-                       disc_density, has_specular)
+from .caustics import (
+    SPECULAR_MODES,
+    CausticPhotons,
+    auto_photons,
+    caustic_photons,
+    disc_density,
+    has_specular,
+)
 from .direct import DEFAULT_DIRECT_SAMPLES, DIRECT_MODES, direct_incident, environment_radiance
 from .sweeps import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
 

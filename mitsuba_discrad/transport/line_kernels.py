@@ -15,12 +15,13 @@ duplicate summation), 0.51 s with these kernels (0.16 s); at resolution 96 7.2 s
 (0.54 s).  :func:`entries` in two passes (issue 14) then took 0.25 s of CPU over the 339
 directions where the one-pass version, which grew its arrays inside the loop, took 0.55 s, and
 the whole set-up 0.79 s of CPU where it took 1.20 s (best of 6, alternating, in one process,
-on a loaded machine).  Then (issue 14, later): the bounds of :func:`entries` over ``(3, n)`` arrays times ``1 / s``
-(:func:`_bounds`), one pass with a proven bound on each element's candidates in place of the
-counting pass, and :func:`.assembly_kernels.coalesce` writing in place: ``lines.build``
-on the Cornell box took 0.340 s best / 0.368 s median on 2 threads where it took 0.392 /
-0.469 s, 0.595 / 0.642 s where 0.645 / 0.804 s on one; on the room 0.214 / 0.222 s where
-0.228 / 0.284 s (8 alternating runs each, one process, ``A`` identical).
+on a loaded machine).  Then (issue 14, later): the bounds of :func:`entries` over ``(3, n)``
+arrays times ``1 / s`` (:func:`_bounds`), one pass with a proven bound on each element's
+candidates in place of the counting pass, and :func:`.assembly_kernels.coalesce` writing in
+place: ``lines.build`` on the Cornell box took 0.340 s best / 0.368 s median on 2 threads
+where it took 0.392 / 0.469 s, 0.595 / 0.642 s where 0.645 / 0.804 s on one; on the room
+0.214 / 0.222 s where 0.228 / 0.284 s (8 alternating runs each, one process, ``A``
+identical).
 
 Floating point follows the numpy code this replaces, operation by operation, so that every
 ``t``, every guard and every weight is bit-identical to it (numba does not contract ``a * b + c``
