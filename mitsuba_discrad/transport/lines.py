@@ -119,9 +119,11 @@ def line_entries(els: Elements, omega: np.ndarray, spacing: float):
     """
     S = _Setup(els, spacing)
     u, v = orthonormal_basis(omega)
-    e, qu, qv, t, _ = K.entries(
-        els.n @ omega, els.n @ u, els.n @ v, S.np_, S.cT, S.hT, els.box_min, els.box_max,
-        S.rim_start, S.rim, omega, u, v, S.s, S.shift[0], S.shift[1], S.tol, S.per)
+    args = (els.n @ omega, els.n @ u, els.n @ v, S.np_, S.cT, S.hT, els.box_min, els.box_max,
+            S.rim_start, S.rim, omega, u, v, S.s, S.shift[0], S.shift[1], S.tol)
+    e, qu, qv, t, ok = K.entries(*args, S.per)
+    if not ok:  # more candidates than the bound: as :func:`.line_kernels.direction`
+        e, qu, qv, t, ok = K.entries(*args, -1)
     return e, K.line_keys(qu, qv), t
 
 
