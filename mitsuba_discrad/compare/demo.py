@@ -7,6 +7,11 @@ One run computes, in this order:
 * a path-traced reference image (Mitsuba ``path``, unbounded depth; ``path_reference.exr``);
 * a path-traced image given the hybrid's whole time, solve + meshes + render, as its sample
   budget (``path_equal_time.exr``: ``spp = discrad seconds / reference seconds per spp``);
+  every side is timed warm, as path's equal-time render is (its kernels compiled by the
+  reference render): the solve after an untimed one at :data:`WARMUP_RESOLUTION`, which
+  compiles the solver's kernels on a fresh checkout (numba's, cached on disk afterwards: in a
+  fresh clone the timed solve had taken ~20 s of compilation and path at "equal time" got
+  3036 spp, relMSE 2.30e-4 against the hybrid's 2.45e-4; warm it gets about 300);
 * a side-by-side still: hybrid, path at equal time, reference (``side_by_side.png``);
 * per shape, discrad's area-mean outgoing radiance next to a path-traced estimate of it
   (:func:`.references.shape_radiance`) and the relative error ``(discrad - path) / path``;
@@ -20,6 +25,7 @@ reference, and the brightness ratio ``mean(hybrid) / mean(reference)``.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +34,8 @@ from ..files import write_json
 from .metrics import relmse
 
 SCENE = "cornell-box"
+#: resolution of the untimed solve that compiles the solver's kernels (:func:`solve_demo`)
+WARMUP_RESOLUTION = 8
 
 
 class _Silent:
@@ -42,7 +50,8 @@ class _Silent:
 
 def solve_demo(sol_dir, resolution: int | None = None, progress=None):
     """Solve the Cornell box with the default parameters (``resolution`` if given), build the
-    display meshes (their time in ``result.seconds["meshes"]``) and write the solution.
+    display meshes (their time in ``result.seconds["meshes"]``) and write the solution; first,
+    untimed, the same at :data:`WARMUP_RESOLUTION` (the kernels' compilation, module docstring).
 
     Returns the :class:`~mitsuba_discrad.solve.pipeline.Result` and the in-memory
     :class:`~mitsuba_discrad.solution.format.Solution` (the renders bind it without reading
@@ -55,9 +64,13 @@ def solve_demo(sol_dir, resolution: int | None = None, progress=None):
     params = pipeline.Params()
     if resolution:
         params.resolution = resolution
-    result = pipeline.solve_scene(SCENE, params, progress=progress)
     prog = progress or _Silent()
     mesh_params = MeshParams()
+    prog.stage("warm-up solve (compiles the kernels on first use)", 1)
+    warm = pipeline.solve_scene(SCENE, replace(params, resolution=WARMUP_RESOLUTION))
+    display_meshes(warm, mesh_params)
+    prog.advance(1)
+    result = pipeline.solve_scene(SCENE, params, progress=progress)
     t0 = time.perf_counter()
     n = sum(1 for s in result.scene.shapes if s.material != "none")
     prog.stage(f"display meshes ({mesh_params.mesh})", n)
