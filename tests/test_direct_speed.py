@@ -1,7 +1,7 @@
 """The direct light as one Dr.Jit kernel per pass (solve/direct.py, solve/direct_kernel.py).
 
 * It computes what the previous host-side implementation computed (kept below as the
-  reference: same pattern, same rule): measured max relative difference 6e-9 (Cornell box,
+  reference: same pattern, same rule, each element's pattern under its own digital shift): measured max relative difference 6e-9 (Cornell box,
   resolution 32) and 5e-8 (room, 48), from float64 vs float32 summation order; asserted 1e-5.
 * Adaptive samples: the elements refined get exactly the fixed quadrature of all the samples,
   the others that of the first pass; against 1024 samples the default (256, first pass 64)
@@ -35,12 +35,32 @@ def _old_direct_irradiance(mi_scene, p, n, samples, *, seed=0, batch=1 << 22, of
         stop = min(k, start + per_batch)
         q = stop - start
         idx = np.repeat(np.arange(start, stop), m)
-        Uq = np.tile(U, (q, 1))
+        Uq = _digital_shift(np.tile(U, (q, 1)), idx, seed)
         it = _old_interactions(p, n, idx, Uq, box, offset)
         val, hits = _old_mis_estimate(mi_scene, it, Uq)
         bad = _old_behind_own(mi_scene, it, hits, own, idx, val) if own is not None else None
         out[start:stop] += _old_point_means(val, bad, q, m)
     return out / np.pi
+
+
+def _digital_shift(Uq, idx, seed):
+    """Each row's coordinates with their first 24 bits XORed with the hashes of its element
+    (``mi.sample_tea_32(element, seed' + k)``, two per call), as the kernel does: the first
+    four columns in float32, the box's three in float64."""
+    import mitsuba as mi
+
+    s0 = (int(seed) * 0x9E3779B1 + 0x7F4A7C15) & 0xFFFFFFFF
+    h = []
+    for k in range(4):
+        a, b = mi.sample_tea_32(mi.UInt32(idx.astype(np.uint32)), mi.UInt32(s0 + k))
+        h += [np.array(a, np.uint32), np.array(b, np.uint32)]
+    out = np.empty_like(Uq)
+    for c in range(7):
+        ft = np.float32 if c < 4 else np.float64
+        v = Uq[:, c].astype(ft) * ft(1 << 24)
+        i = v.astype(np.uint32)
+        out[:, c] = ((i ^ (h[c] & 0xFFFFFF)).astype(ft) + (v - i.astype(ft))) * ft(2.0 ** -24)
+    return out
 
 
 def _points2(Uq, cols):

@@ -89,12 +89,13 @@ def test_point_light_needs_shooting():
         solve_scene(scene, Params(resolution=8, sphere_radius=2, direct="discrete"))
 
 
-def test_direct_light_error_is_smooth_across_elements():
+def test_direct_light_error_is_small_across_elements():
     """A spherical lamp (radius a, centre at height h) over a diffuse plane: every point of the
-    plane sees the whole sphere, H = Le a^2 h / d^3 exactly.  All elements share one set of
-    sample points, so the estimate's error is a smooth function of the receiver: neighbouring
-    elements' relative errors differ by < 0.3% (independent samples per element: 2.0%), and
-    their rms is < 1.2% (independent: 1.5%) at 16 samples per element."""
+    plane sees the whole sphere, H = Le a^2 h / d^3 exactly.  At the default samples (256,
+    a first pass of 64) the elements' relative errors against it (each element's box mean
+    against its centroid's value) have an rms under 0.5% (measured 0.33%) and neighbouring
+    elements differ by under 0.15% rms (measured 0.077%: each element's pattern is under its
+    own digital shift; one shared rule: 0.041%)."""
     from mitsuba_discrad.solve.direct import direct_incident
     from mitsuba_discrad.voxels.voxelize import voxelize
 
@@ -105,7 +106,7 @@ def test_direct_light_error_is_smooth_across_elements():
                                              "radiance": {"type": "rgb", "value": Le}}}})
     els = voxelize(scene, 32)
     m = (els.shape == els.shape_ids.index("floor")) & (els.side == 0)
-    H = direct_incident(scene.mi_scene, els, 16, shapes=[s.mi_shape for s in scene.shapes])
+    H = direct_incident(scene.mi_scene, els, 256, shapes=[s.mi_shape for s in scene.shapes])
     p = els.p[m]
     exact = Le * a**2 * h / np.sqrt(p[:, 0] ** 2 + p[:, 1] ** 2 + (h - p[:, 2]) ** 2) ** 3
     e = H[m, 0] / exact - 1
@@ -114,8 +115,45 @@ def test_direct_light_error_is_smooth_across_elements():
     pairs = np.array([(i, at[(x + 1, y)]) for i, (x, y) in enumerate(ij.tolist())
                       if (x + 1, y) in at])
     assert len(pairs) > 900
-    assert np.sqrt(np.mean(e**2)) < 0.012
-    assert np.sqrt(np.mean((e[pairs[:, 0]] - e[pairs[:, 1]]) ** 2)) < 0.003
+    assert np.sqrt(np.mean(e**2)) < 0.005
+    assert np.sqrt(np.mean((e[pairs[:, 0]] - e[pairs[:, 1]]) ** 2)) < 0.0015
+
+
+def test_direct_light_is_unbiased_over_a_surface_near_its_lamp():
+    """A disc lamp (radius 0.1, facing down) 2 cm over a plane: the mean of the direct light
+    at 4096 random points of the plane against cosine-sampled rays that meet the lamp (2048
+    per point), at 16 and 64 samples and two seeds, within 0.5%.  One quadrature rule shared
+    by all points made its error a bias of the whole surface: measured +1.4 / +3.1 / +4.3 /
+    -4.0% at 16 samples over four seeds, +1.1 / +1.2 / +1.2 / 0.0% at 64; each point (element)
+    under its own digital shift of the pattern: at most 0.21% (the room's lampshade, 1 cm from
+    its lamp, read +2.2% at 64 samples with one rule)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    from mitsuba_discrad.solve.direct import direct_irradiance
+
+    T = mi.ScalarTransform4f
+    scene = mi.load_dict({
+        "type": "scene", "floor": {"type": "rectangle", "to_world": T().scale(0.5)},
+        "lamp": {"type": "disk",
+                 "to_world": T().translate([0, 0, 0.02]).rotate([1, 0, 0], 180).scale(0.1),
+                 "emitter": {"type": "area", "radiance": {"type": "rgb", "value": 5.0}}}})
+    rng = np.random.default_rng(1)
+    k, m = 1 << 12, 1 << 11
+    P = np.c_[rng.uniform(-0.25, 0.25, (k, 2)), np.zeros(k)]
+    N = np.tile([0.0, 0.0, 1.0], (k, 1))
+    sampler = mi.load_dict({"type": "independent"})
+    sampler.seed(9, k * m)
+    rep = np.repeat(P, m, 0)
+    o = mi.Point3f(*(mi.Float(rep[:, c]) for c in range(3))) + mi.Vector3f(0, 0, 1e-6)
+    hit = scene.ray_intersect(
+        mi.Ray3f(o, mi.Vector3f(mi.warp.square_to_cosine_hemisphere(sampler.next_2d()))))
+    Le = dr.select(hit.is_valid(), hit.emitter(scene).eval(hit), mi.Color3f(0.0))
+    ref = float(np.mean(np.array(Le.x)))
+    for samples in (16, 64):
+        for seed in (0, 1):
+            H = direct_irradiance(scene, P, N, samples, seed=seed, first=samples, offset=1e-6)
+            assert abs(H[:, 0].mean() / ref - 1) < 0.005, (samples, seed)
 
 
 # --------------------------------------------------------------------------------------------

@@ -72,7 +72,7 @@ def solve_options(f):
                      help="Voxel edge length (overrides --resolution)."),
         click.option("--sphere-radius", type=float, default=DEFAULT_SPHERE_RADIUS,
                      show_default=True, help="Radius R of the discrete sphere (sets the "
-                     "direction count, ~19 R^2 with surfel nodes)."),
+                     "direction count, ~19 R^2: R 5, 486)."),
         click.option("--nodes", type=click.Choice(NODES), default=Params.nodes,
                      show_default=True, help="One direction per outer surfel (centroid), "
                      "per sphere voxel (the seed), or as many as surfel on a spherical "

@@ -73,7 +73,8 @@ def command_vs_path(scene, after_solve, path_seconds, params: Params | None = No
         stages["setup_to_sweeps"] = stages["transport"] / max(stages["solve"], 1e-12)
         return r, stages
 
-    _, cold = command()
+    r, cold = command()
+    del r  # as a new command would, the warm one starts without the cold one's arrays alive
     r, warm = command()
     path = float(path_seconds(r.scene))
     return {"scene": str(scene), "elements": len(r.elements),

@@ -29,7 +29,7 @@ _NSUMS = 8
 MAX_NULL_HITS = 16
 
 
-def setup(mi_scene, p, n, U, box, own, offset: float) -> dict:
+def setup(mi_scene, p, n, U, box, own, offset: float, seed: int = 0) -> dict:
     """The elements, the shared pattern and the own-shape data as Dr.Jit arrays (uploaded
     once; every kernel launch gathers from them)."""
     import drjit as dr
@@ -43,7 +43,8 @@ def setup(mi_scene, p, n, U, box, own, offset: float) -> dict:
            "n32": mi.Normal3f(*(np.asarray(n)[:, c].astype(np.float32) for c in range(3))),
            "U32": [mi.Float(U[:, c].astype(np.float32)) for c in range(4)],
            "U64": f64(U[:, 4:7]), "box": None if box is None else (f64(box[0]), f64(box[1])),
-           "offset": dr.opaque(mi.Float64, offset), "own": None}
+           "offset": dr.opaque(mi.Float64, offset), "own": None,
+           "seed": dr.opaque(mi.UInt32, (int(seed) * 0x9E3779B1 + 0x7F4A7C15) & 0xFFFFFFFF)}
     shapes = list(mi_scene.shapes())
     if own is not None:
         table = shapes if len(own) < 4 or own[3] is None else list(own[3])
@@ -110,8 +111,16 @@ def _sample(ctx: dict, e, row):
     import drjit as dr
     import mitsuba as mi
 
-    U = [dr.gather(mi.Float, u, row) for u in ctx["U32"]]
-    it = _interactions(ctx, e, dr.gather(mi.Vector3d, ctx["U64"], row))
+    # the element's own random digital shift of the shared pattern (its coordinates' first
+    # 24 bits XORed with a hash of the element): each element's points stay a stratified set
+    # (a digital shift keeps the Sobol' net's strata), and their errors are independent
+    # between elements (one pattern for all made its error a smooth bias of whole surfaces)
+    h = [x for k in range(4) for x in mi.sample_tea_32(e, ctx["seed"] + k)]  # 8 hashes
+    U = [_xor_shift(dr.gather(mi.Float, u, row), h[k], mi.Float)
+         for k, u in enumerate(ctx["U32"])]
+    b = dr.gather(mi.Vector3d, ctx["U64"], row)
+    b = mi.Vector3d(*(_xor_shift(b[k], h[4 + k], mi.Float64) for k in range(3)))
+    it = _interactions(ctx, e, b)
     near = None
     if ctx["own"] is not None:
         table, index, side_sign, r = ctx["own"]
@@ -124,6 +133,16 @@ def _sample(ctx: dict, e, row):
     if near is not None:
         bad = _behind_own(it, hits, near, dr.gather(mi.Float, side_sign, e))
     return val, lit, bad
+
+
+def _xor_shift(u, h, Float):
+    """``u`` in [0, 1) with its first 24 bits XORed with those of the hash ``h`` (UInt32; the
+    bits below kept): a random digital shift."""
+    import mitsuba as mi
+
+    v = u * Float(1 << 24)
+    i = mi.UInt32(v)
+    return (Float(i ^ (h & 0xFFFFFF)) + (v - Float(i))) * Float(1.0 / (1 << 24))
 
 
 def _interactions(ctx: dict, e, u):

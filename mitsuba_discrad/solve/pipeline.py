@@ -28,7 +28,15 @@ from .caustics import (
 from .direct import DEFAULT_DIRECT_SAMPLES, DIRECT_MODES, direct_incident, environment_radiance
 from .sweeps import DEFAULT_MAX_ITERATIONS, DEFAULT_TOL, SOLVERS, Solve, solve
 
-DEFAULT_SPHERE_RADIUS = 6.0
+#: R of the discrete sphere (486 Fibonacci directions).  Issue 14: R 5 in place of 6 (678), the
+#: line set-up and the sweeps ~30% cheaper, the error the same within its noise: the largest
+#: shape error against 2^21-sample path references at the default level (R 5 / R 6): the
+#: Cornell box 0.56% / 0.53%, Mitsuba's ``cornell_box()`` 0.86 / 0.85, the room 2.65 / 2.52,
+#: the textured room 0.49 / 0.50, the spot stage 3.78 / 3.82, a window-lit room 4.82 / 4.72, a
+#: projector room 0.69 / 0.78 (R 4: 0.62, 0.98, 2.41, 0.49, 3.70, 4.85, 0.55).  The default
+#: image (128 spp, 128x128, two seeds, 2048-spp references): the Cornell box relMSE 1.210e-4 /
+#: 1.202e-4, the room 5.5-5.7e-4 / 4.7-5.3e-4.
+DEFAULT_SPHERE_RADIUS = 5.0
 #: the direction set (:func:`..transport.directions.discrete_sphere`): Fibonacci nodes, the
 #: surfel set's count without its axis bias.  Measured against the surfel nodes at the default
 #: resolution and R, before the rim facets and the 1-voxel footprint (2^20-sample path shape

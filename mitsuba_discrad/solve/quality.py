@@ -18,7 +18,7 @@ Cornell box is within 0.3% of path's one-bounce ``shape_radiance`` per shape at 
 far below the indirect error; the photons stay automatic (:func:`.caustics.auto_photons`: 64 per
 element, so they follow the chosen voxel).
 
-``default`` is today's default solve on a scene without small lights (the Cornell box: 64, R 6,
+``default`` is today's default solve on a scene without small lights (the Cornell box: 64, R 5,
 the default direct samples), and no flag at all is exactly :class:`.pipeline.Params`'s defaults;
 ``draft`` takes a quarter of the direct samples.
 
@@ -73,7 +73,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..scene.model import SceneModel
 from .direct import DEFAULT_DIRECT_SAMPLES
-from .pipeline import Params, Result, estimate_bytes, solve_scene
+from .pipeline import DEFAULT_SPHERE_RADIUS, Params, Result, estimate_bytes, solve_scene
 
 
 @dataclass(frozen=True)
@@ -99,7 +99,7 @@ class Level:
 #: path's 1024-spp 256x256 image took 21.9 s (one run, quiet machine).
 LEVELS = {
     "draft": Level(32, 4.0, 0.25),
-    "default": Level(64, 6.0, 1.0),
+    "default": Level(64, DEFAULT_SPHERE_RADIUS, 1.0),
     "high": Level(192, 4.0, 1.0),
 }
 QUALITIES = tuple(LEVELS)
