@@ -1,8 +1,9 @@
 """The direct light as one Dr.Jit kernel per pass (solve/direct.py, solve/direct_kernel.py).
 
 * It computes what the previous host-side implementation computed (kept below as the
-  reference: same pattern, same rule, each element's pattern under its own digital shift): measured max relative difference 6e-9 (Cornell box,
-  resolution 32) and 5e-8 (room, 48), from float64 vs float32 summation order; asserted 1e-5.
+  reference: same pattern, same rule, each element's pattern under its own digital shift):
+  measured max relative difference 6e-9 (Cornell box, resolution 32) and 5e-8 (room, 48),
+  from float64 vs float32 summation order; asserted 1e-5.
 * Adaptive samples: the elements refined get exactly the fixed quadrature of all the samples,
   the others that of the first pass; against 1024 samples the default (256, first pass 64)
   beats 64 samples everywhere (Cornell box, resolution 16: median 0.084% vs 0.175%, p99 11.0%
@@ -44,22 +45,23 @@ def _old_direct_irradiance(mi_scene, p, n, samples, *, seed=0, batch=1 << 22, of
 
 
 def _digital_shift(Uq, idx, seed):
-    """Each row's coordinates with their first 24 bits XORed with the hashes of its element
-    (``mi.sample_tea_32(element, seed' + k)``, two per call), as the kernel does: the first
-    four columns in float32, the box's three in float64."""
-    import mitsuba as mi
+    """Each row's coordinates with the first 23 bits of their fraction XORed with its
+    element's shifts (:func:`.direct_kernel.element_shifts`), as the kernel does, on the bits
+    of ``1 + u``: the first four columns in float32, the box's three in float64."""
+    from mitsuba_discrad.solve.direct_kernel import element_shifts
 
-    s0 = (int(seed) * 0x9E3779B1 + 0x7F4A7C15) & 0xFFFFFFFF
-    h = []
-    for k in range(4):
-        a, b = mi.sample_tea_32(mi.UInt32(idx.astype(np.uint32)), mi.UInt32(s0 + k))
-        h += [np.array(a, np.uint32), np.array(b, np.uint32)]
+    h = element_shifts(int(idx.max()) + 1, seed)[idx] >> np.uint32(1)
     out = np.empty_like(Uq)
     for c in range(7):
-        ft = np.float32 if c < 4 else np.float64
-        v = Uq[:, c].astype(ft) * ft(1 << 24)
-        i = v.astype(np.uint32)
-        out[:, c] = ((i ^ (h[c] & 0xFFFFFF)).astype(ft) + (v - i.astype(ft))) * ft(2.0 ** -24)
+        if c < 4:
+            one = np.minimum(Uq[:, c].astype(np.float32) + np.float32(1),
+                             np.nextafter(np.float32(2), np.float32(0)))
+            b = one.view(np.uint32) ^ h[:, c]
+            out[:, c] = b.view(np.float32) - np.float32(1)
+        else:
+            one = np.minimum(Uq[:, c] + 1.0, np.nextafter(2.0, 0.0))
+            b = one.view(np.uint64) ^ (h[:, c].astype(np.uint64) << np.uint64(29))
+            out[:, c] = b.view(np.float64) - 1.0
     return out
 
 

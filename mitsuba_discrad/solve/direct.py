@@ -15,16 +15,16 @@ keeps the variance bounded where a receiver touches an emitter, e.g. perpendicul
 an edge: emitter sampling alone read 1-3% low there); ``samples`` samples per element, their
 origins spread over the element.  Every element uses the same ``samples`` points (a scrambled
 Sobol' set, :func:`sample_pattern`), each element under its own random *digital shift* (the
-first 24 bits of every coordinate XORed with a hash of the element, :mod:`.direct_kernel`): a
+first 23 bits of every coordinate XORed with a hash of the element, :mod:`.direct_kernel`): a
 digital shift keeps the set's strata, so each element's quadrature is as good as the shared
 pattern's, and the elements' errors are independent.  Measured on the Cornell box at resolution
 64, against two 4096-sample solves with other seeds: median relative error per element 0.068%
-without the shift, 0.064% with it (90th percentile 0.72% / 0.80%, 99th 10.4% / 10.3%, in
-penumbrae); the largest error of a lit shape's mean 0.082% / 0.010%.  Without it the one
+without the shift, 0.066% with it (90th percentile 0.72% / 0.75%, 99th 10.4% / 10.4%, in
+penumbrae); the largest error of a lit shape's mean 0.082% / 0.019%.  Without it the one
 quadrature rule's error was a bias of whole surfaces where the light is near (issue 14): on the
 inside of a lampshade 1-30 cm from its lamp (the room's, cut in three bands), at 2^15 random
 points against a 2^22-sample cosine-sampling reference, the top band read +4.6% / +2.2% / +0.3%
-with 16 / 64 / 256 samples, and with the shift +0.3% / +0.2% / +0.2%.  (Earlier, against 1024
+with 16 / 64 / 256 samples, and with the shift +0.3% / +0.25% / +0.2%.  (Earlier, against 1024
 samples of the same unshifted pattern, independent stratified samples per element had a median
 error of 0.44%.)
 

@@ -27,6 +27,9 @@ _S, _LIT, _B, _NB = slice(0, 3), 3, slice(4, 7), 7
 _NSUMS = 8
 #: Null surfaces a ray passes through at most before it counts as blocked.
 MAX_NULL_HITS = 16
+#: the largest float32 / float64 below 2
+_BELOW_2_F32 = float(np.nextafter(np.float32(2), np.float32(0)))
+_BELOW_2_F64 = float(np.nextafter(2.0, 0.0))
 
 
 def setup(mi_scene, p, n, U, box, own, offset: float, seed: int = 0) -> dict:
@@ -44,7 +47,7 @@ def setup(mi_scene, p, n, U, box, own, offset: float, seed: int = 0) -> dict:
            "U32": [mi.Float(U[:, c].astype(np.float32)) for c in range(4)],
            "U64": f64(U[:, 4:7]), "box": None if box is None else (f64(box[0]), f64(box[1])),
            "offset": dr.opaque(mi.Float64, offset), "own": None,
-           "seed": dr.opaque(mi.UInt32, (int(seed) * 0x9E3779B1 + 0x7F4A7C15) & 0xFFFFFFFF)}
+           "shifts": [mi.UInt32(c) for c in element_shifts(len(p), seed).T]}
     shapes = list(mi_scene.shapes())
     if own is not None:
         table = shapes if len(own) < 4 or own[3] is None else list(own[3])
@@ -112,10 +115,10 @@ def _sample(ctx: dict, e, row):
     import mitsuba as mi
 
     # the element's own random digital shift of the shared pattern (its coordinates' first
-    # 24 bits XORed with a hash of the element): each element's points stay a stratified set
+    # 23 bits XORed with a hash of the element): each element's points stay a stratified set
     # (a digital shift keeps the Sobol' net's strata), and their errors are independent
     # between elements (one pattern for all made its error a smooth bias of whole surfaces)
-    h = [x for k in range(4) for x in mi.sample_tea_32(e, ctx["seed"] + k)]  # 8 hashes
+    h = [dr.gather(mi.UInt32, c, e) for c in ctx["shifts"]]
     U = [_xor_shift(dr.gather(mi.Float, u, row), h[k], mi.Float)
          for k, u in enumerate(ctx["U32"])]
     b = dr.gather(mi.Vector3d, ctx["U64"], row)
@@ -135,14 +138,38 @@ def _sample(ctx: dict, e, row):
     return val, lit, bad
 
 
+def element_shifts(k: int, seed: int = 0) -> np.ndarray:
+    """The digital shifts of ``k`` elements' patterns, (k, 7) uint32 under 2^24: SplitMix64 of
+    ``(seed, element, coordinate)`` (computed once on the host; the kernel gathers them, which
+    costs less than hashing per sample: TEA in the kernel made the direct light 10-15%
+    slower; with these and the XOR on the bits of ``1 + u`` it is 7-9% slower than without a
+    shift, measured 1.45-1.50x the time of casting its rays alone against 1.34-1.37x, one
+    process, Cornell box at 64)."""
+    x = (np.arange(k, dtype=np.uint64)[:, None] * np.uint64(7) + np.arange(7, dtype=np.uint64)
+         + np.uint64((int(seed) * 0x9E3779B97F4A7C15 + 0x632BE59BD9B4E019) % (1 << 64)))
+    with np.errstate(over="ignore"):
+        z = x * np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        z ^= z >> np.uint64(31)
+    return (z >> np.uint64(40)).astype(np.uint32)
+
+
 def _xor_shift(u, h, Float):
-    """``u`` in [0, 1) with its first 24 bits XORed with those of the hash ``h`` (UInt32; the
-    bits below kept): a random digital shift."""
+    """``u`` in [0, 1) with the first 23 bits of its fraction XORed with ``h`` (UInt32 under
+    2^24, its top 23 bits; the bits below kept): a random digital shift, on the bits of
+    ``1 + u`` (whose exponent is fixed: its mantissa is ``u``'s binary fraction)."""
+    import drjit as dr
     import mitsuba as mi
 
-    v = u * Float(1 << 24)
-    i = mi.UInt32(v)
-    return (Float(i ^ (h & 0xFFFFFF)) + (v - Float(i))) * Float(1.0 / (1 << 24))
+    # 1 + u below 2 (u within half an ulp of 1 would round up to it)
+    if Float is mi.Float:
+        one_u = dr.minimum(u + 1.0, _BELOW_2_F32)
+        bits = dr.reinterpret_array(mi.UInt32, one_u) ^ (h >> 1)
+        return dr.reinterpret_array(mi.Float, bits) - 1.0
+    one_u = dr.minimum(u + 1.0, _BELOW_2_F64)
+    bits = dr.reinterpret_array(mi.UInt64, one_u) ^ (mi.UInt64(h >> 1) << 29)
+    return dr.reinterpret_array(mi.Float64, bits) - 1.0
 
 
 def _interactions(ctx: dict, e, u):
