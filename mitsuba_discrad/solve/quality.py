@@ -37,14 +37,22 @@ largest ``hat e`` over the shapes and channels that are lit (a channel under 1e-
 brightest non-emitting shape's mean is left out: a relative error of nothing says nothing).
 Cost: one solve with 1/4 of the elements, measured 0.2-0.35x of the solve (``cost`` in the
 estimate's dict).  ``reports/figure-error-estimate/`` checks it against the true error versus
-path on the bundled scenes (2^21 samples per shape): within a factor 2 in 8 of 9 runs (x0.57 to
-x1.94), the miss an overstatement (the Cornell box at default, x2.07: its largest difference,
-the red wall's blue, changes sign between 16, 32 and 64 voxels).  It was 6 of 9, with x4.0 and
-x3.8 on the textured room, until the caustic photons were taken over the footprint disc
-(:mod:`.caustics`): its metal ball's photons had made hot sliver elements, its ceiling 7.9% too
-bright at 16 voxels.  On scenes written outside the project: Mitsuba's ``cornell_box()`` x0.81
-(draft) and x1.08 (default); a room lit through a window pane x0.95 and x0.43 (its error does
-not fall between 32 and 64 voxels: 4.2%, 4.7%); a projector room x1.08 and x3.79.
+path on the bundled scenes (2^21 samples per shape): within a factor 2 in 7 of 9 runs (x0.59 to
+x1.92) with the R 5 default and the direct light's digital shifts.  The misses: the Cornell box
+at draft overstates (x2.94: its 16-voxel solve is far from the asymptotic range), and the room
+at default understates (x0.21: its table-top's error comes from the light inside the lampshade,
+which does not fall with the resolution, -3.05 / -2.06 / -2.65 / -1.88% at 51 / 64 / 102 / 160
+voxels, so two resolutions agree on it).  Before R 5 and the shifts: 8 of 9 (x0.57 to x1.94, the
+miss the Cornell box at default, x2.07); it was 6 of 9, with x4.0 and x3.8 on the textured room,
+until the caustic photons were taken over the footprint disc (:mod:`.caustics`): its metal
+ball's photons had made hot sliver elements, its ceiling 7.9% too bright at 16 voxels.  On
+scenes written outside the project: Mitsuba's ``cornell_box()`` x0.93 (draft) and x1.07
+(default); before R 5 and the shifts, a room lit through a window pane x0.95 and x0.43 (its
+error does not fall between 32 and 64 voxels: 4.2%, 4.7%) and a projector room x1.08 and
+x3.79.  Also tried and not kept: a coarse solve at ``N/1.5`` or ``N/sqrt 2`` (the difference
+over the ratio less one; the Cornell box at draft x4.7 / x6.1) and the mean of two or three
+rotated coarse solves (x3.1-3.2 there, x0.17-0.18 on the room at default: the rotations agree
+within 0.2%, the misses are not the directions' noise).
 
 Richardson's estimate with an observed order (a third solve at ``N/4``, ``hat e`` divided by
 ``2^p - 1``, ``p`` from the two differences, kept in [1, 2]) was tried and not kept.  With one
