@@ -243,3 +243,46 @@ def test_bench_reports_every_stage_against_the_sweeps():
         assert row["transport_seconds"] == st["transport"]
     assert out["runs"][1]["elements"] > out["runs"][0]["elements"]
     assert all(isinstance(out["growth_exponent"][f"stage_{k}"], float) for k in STAGES)
+
+
+def _faceted_cavity(path, K=16):
+    """A closed truncated cone (radii 0.10 / 0.22 m, 0.3 m tall) of ``K`` side quads and two
+    fan caps, every face turned inwards: an OBJ at ``path``."""
+    V = []
+    for k in range(K):
+        a = 2 * np.pi * k / K
+        V += [(0.10 * np.cos(a), 0.15, 0.10 * np.sin(a)),
+              (0.22 * np.cos(a), -0.15, 0.22 * np.sin(a))]
+    V += [(0.0, 0.15, 0.0), (0.0, -0.15, 0.0)]
+    V = np.array(V)
+    F = []
+    for k in range(K):
+        i0, i1, j0, j1 = 2 * k, 2 * k + 1, (2 * k + 2) % (2 * K), (2 * k + 3) % (2 * K)
+        for q in ([i0, j0, j1, i1], [i0, j0, 2 * K], [i1, j1, 2 * K + 1]):
+            n = np.cross(V[q[1]] - V[q[0]], V[q[2]] - V[q[0]])
+            F.append(q[::-1] if np.dot(n, V[q].mean(0)) > 0 else q)  # the front faces in
+    with open(path, "w") as f:
+        f.writelines(f"v {x:.9g} {y:.9g} {z:.9g}\n" for x, y, z in V)
+        f.writelines("f " + " ".join(str(i + 1) for i in q) + "\n" for q in F)
+
+
+@pytest.mark.parametrize("resolution", [24, 48])
+def test_closed_one_sided_faceted_cavity_keeps_its_light(tmp_path, resolution):
+    """A furnace inside a closed one-sided cavity of 16 facets and two caps, its inside
+    emitting Le and reflecting rho: L = Le / (1 - rho) everywhere.  A line that meets a
+    neighbouring facet's plane beside that facet, past a shallow crease, met it from behind and
+    was blocked: 10% / 6.5% too dark at 24 / 48 voxels; such an entry of the receiver's own
+    shape in a touching voxel is now looked past: 3.8% / 3.6% (what is left: lines that pass
+    between the facets' element boxes, about 3% of the cavity's gathers reach the world
+    outside it).  Tolerance 5%."""
+    obj = tmp_path / "cavity.obj"
+    _faceted_cavity(obj)
+    rho, Le = 0.8, 1.0
+    d = {"type": "scene",
+         "cavity": {"type": "obj", "filename": str(obj), "face_normals": True,
+                    "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": rho}},
+                    "emitter": {"type": "area", "radiance": {"type": "rgb", "value": Le}}}}
+    r = solve_scene(load_scene(d), Params(resolution=resolution, sphere_radius=4))
+    els = r.elements
+    got = np.average(r.L[:, 0], weights=els.area)
+    assert abs(got / (Le / (1 - rho)) - 1) < 0.05, got

@@ -180,7 +180,9 @@ def _ref_find_sources(els: Elements, e, line, t, d, eps: float, max_skip: int) -
             # the other side of the receiver's own shape in the receiver's voxel or one
             # touching it lies behind the surface (a facet of a thin curved shell whose plane
             # the ray meets inside the facet's box but beside the facet): look past it
-            other_side = (shp[mm] == shp[pending]) & (sde[mm] != sde[pending]) & (
+            # so does its own side met from behind there (a neighbouring facet's plane met
+            # beside that facet, past a crease)
+            other_side = (shp[mm] == shp[pending]) & ((sde[mm] != sde[pending]) | ~facing) & (
                 np.abs(ijk[mm] - ijk[pending]).max(axis=1) <= 1)
             ok = same_line & ~masked[mm] & ~other_side & (grp[mm] != grp[pending]) & (
                 ((t[mm] - t[pending]) * sign > eps) | facing) & (

@@ -293,7 +293,10 @@ def find_sources(e, line, t, d, grp, shp, sde, ijk, P, Nn, eps, max_skip):
                 masked = m >= 1 and same_next[m - 1] and d[m] < 0 and d[m - 1] > 0
             em = e[m]
             facing = d[m] * sign < 0
-            other_side = shp[em] == shp[ei] and sde[em] != sde[ei] and (
+            # the other side of the receiver's own shape in a touching voxel, or its own side
+            # met from behind there (a neighbouring facet's plane met beside that facet, past
+            # a crease): behind the surface, look past it
+            other_side = shp[em] == shp[ei] and (sde[em] != sde[ei] or not facing) and (
                 abs(ijk[em, 0] - ijk[ei, 0]) <= 1 and abs(ijk[em, 1] - ijk[ei, 1]) <= 1
                 and abs(ijk[em, 2] - ijk[ei, 2]) <= 1)
             if (not masked and not other_side and grp[em] != grp[ei]

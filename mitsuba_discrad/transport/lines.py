@@ -19,7 +19,10 @@ then costs O(elements x directions) gathers.  Guards measured to matter (``../sh
   its neighbour, nor the other side of its own shape in its voxel or one touching it (the back of
   the next facet of a thin curved shell: the centre ray meets that facet's plane inside the
   facet's box but beside the facet, behind the surface; the room's lampshade was 3.4x too bright
-  outside), and accept only neighbours in front of the receiver's tangent plane;
+  outside), nor its own side met from behind there (a neighbouring facet's plane met beside
+  that facet, past a shallow crease: in a closed one-sided cavity of 16 facets the light was
+  10% / 6.5% low at 24 / 48 voxels from such blocks, 3.8% / 3.6% without them), and accept
+  only neighbours in front of the receiver's tangent plane;
 * order by where the centre ray meets each element's plane, not by centroids (a luminaire just
   under a ceiling, the two sides of a thin wall);
 * insert each element into every line that meets it (no coverage holes, no dilated emitters);
