@@ -37,8 +37,10 @@ largest ``hat e`` over the shapes and channels that are lit (a channel under 1e-
 brightest non-emitting shape's mean is left out: a relative error of nothing says nothing).
 Cost: one solve with 1/4 of the elements, measured 0.2-0.35x of the solve (``cost`` in the
 estimate's dict).  ``reports/figure-error-estimate/`` checks it against the true error versus
-path on the bundled scenes (2^21 samples per shape): within a factor 2 in 7 of 9 runs (x0.59 to
-x1.92) with the R 5 default and the direct light's digital shifts.  The misses: the Cornell box
+path on the bundled scenes (2^21 samples per shape): within a factor 2 in 6 of 9 runs (x0.59 to
+x1.92) with the R 5 default, the direct light's digital shifts and the lines' crease guard
+(:mod:`..transport.lines`; before the guard 7 of 9: it moved the textured room at default from
+x1.83 to x2.03).  The other misses: the Cornell box
 at draft overstates (x2.94: its 16-voxel solve is far from the asymptotic range), and the room
 at default understates (x0.21: its table-top's error comes from the light inside the lampshade,
 which does not fall with the resolution, -3.05 / -2.06 / -2.65 / -1.88% at 51 / 64 / 102 / 160
