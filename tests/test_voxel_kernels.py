@@ -205,7 +205,7 @@ def _weighted_samples(T, N, A, origin, delta, progress=None, h=None):
 
 
 def _element_keys(grid, T, N, fshape, tri, P, S: int):
-    """Element key of every sample, ``(voxel key * S + shape) * 26 + orientation bin``:
+    """Element key of every sample, ``(voxel key * S + shape) * NBINS + orientation bin``:
     the sorted distinct keys and each sample's index into them."""
     # voxel of each sample; a sample exactly on a voxel face (a facet edge on a grid plane) goes
     # to the side of its own facet: nudge it a hair towards the facet's centroid
@@ -213,7 +213,7 @@ def _element_keys(grid, T, N, fshape, tri, P, S: int):
     np.clip(ijk, 0, grid.dims - 1, out=ijk)
     vkey = grid.key(ijk)
     bins = np.argmax(N @ vx.LATTICE_DIRS.T, axis=1)  # orientation bin of each face
-    ekey = (vkey * S + fshape[tri]) * 26 + bins[tri]
+    ekey = (vkey * S + fshape[tri]) * vx.NBINS + bins[tri]
     return np.unique(ekey, return_inverse=True)
 
 

@@ -314,8 +314,8 @@ def sample_boxes(T, tri, P, inv, ne):
 
 
 @njit(nogil=True, cache=True)
-def sample_keys(T, tri, P, origin, h, dims, shape, obin, S):
-    """Element key of every sample, ``(voxel key * S + shape) * 26 + orientation bin``.
+def sample_keys(T, tri, P, origin, h, dims, shape, obin, S, nb):
+    """Element key of every sample, ``(voxel key * S + shape) * nb + orientation bin``.
 
     The sample's voxel is that of ``P`` nudged by ``1e-6 h`` towards its facet's centroid
     (a sample on a voxel face goes to its own facet's side), clipped to the grid, as
@@ -337,7 +337,7 @@ def sample_keys(T, tri, P, origin, h, dims, shape, obin, S):
             v = np.int64(math.floor((x - origin[c]) / h))
             q[c] = min(max(v, 0), dims[c] - 1)
         vkey = (q[0] * dims[1] + q[1]) * dims[2] + q[2]
-        ekey[s] = (vkey * S + shape[f]) * 26 + obin[f]
+        ekey[s] = (vkey * S + shape[f]) * nb + obin[f]
     return ekey
 
 

@@ -11,7 +11,7 @@ Each sample carries the facet area it stands for (``delta^2 / |n_k|``, renormali
 facet's samples sum to its exact area).
 
 Samples are then grouped into **surface elements**: one per (voxel, shape, orientation bin, side).
-Facets of different shapes or of different orientation (the nearest of the 26 lattice directions)
+Facets of different shapes or of different orientation (the nearest of 98 lattice directions)
 that fall in one voxel are *not* averaged into one element, which is what would make light leak
 through thin walls and darken corners.  A two-sided shape gets a back element (flipped normal, no
 emission) for each front element.  An element keeps what the solver needs: centroid ``p``, unit
@@ -35,10 +35,24 @@ from ..scene.materials import eval_emission, eval_reflectance
 from ..scene.model import SceneModel
 from . import rims, texture_means, voxel_kernels
 
-#: The 26 lattice directions (unit), used to bin facet orientations.
-LATTICE_DIRS = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
-                         if (i, j, k) != (0, 0, 0)], dtype=np.float64)
+#: The orientation bins of facets: the directions to the 98 voxels of the shell of radius 2
+#: around a voxel (unit; lexicographic, so the bins ``b`` and ``NBINS - 1 - b`` are antipodal).
+#: Issue 14: 98 in place of the 26 neighbours' directions.  An element merges the facets of one
+#: bin in its voxel onto their mean plane, and across a shallow crease a grazing line's hit on
+#: that plane falls outside the element's box: with 26 bins (about 45 degrees apart) two
+#: facets of a 16-sided lampshade 22.5 degrees apart shared elements, and the room's table under
+#: it was 1.8% / 2.7% too dark at draft / default (largest shape errors against 2^21-sample
+#: path references), with 98 bins 0.97% / 1.86%; a one-sided 16-facet shade's table -1.98% ->
+#: -0.17% at 64 voxels.  Elsewhere (draft / default): the Cornell boxes unchanged, the textured
+#: room 0.92 / 0.49% -> 0.85 / 0.50%, the spot stage 6.59 / 3.87% -> 5.97 / 3.91%, a window-lit
+#: room 4.24 / 4.82% -> 4.44 / 4.74%, a projector room 3.28 / 0.72% -> 4.09 / 0.78%.
+LATTICE_RADIUS = 2
+LATTICE_DIRS = np.array([(i, j, k) for i in range(-LATTICE_RADIUS, LATTICE_RADIUS + 1)
+                         for j in range(-LATTICE_RADIUS, LATTICE_RADIUS + 1)
+                         for k in range(-LATTICE_RADIUS, LATTICE_RADIUS + 1)
+                         if max(abs(i), abs(j), abs(k)) == LATTICE_RADIUS], dtype=np.float64)
 LATTICE_DIRS /= np.linalg.norm(LATTICE_DIRS, axis=1, keepdims=True)
+NBINS = len(LATTICE_DIRS)
 
 DEFAULT_RESOLUTION = 64  # the knee of the error/time curve on the Cornell box (README)
 DEFAULT_SUPERSAMPLE = 2
@@ -277,18 +291,18 @@ def voxelize(scene: SceneModel, resolution: int | None = None, voxel_size: float
         def key_of(f, X):
             return voxel_kernels.sample_keys(
                 T, f, X, np.asarray(grid.origin, np.float64), float(grid.h),
-                np.asarray(grid.dims, np.int64), fshape.astype(np.int64), bins, S)
+                np.asarray(grid.dims, np.int64), fshape.astype(np.int64), bins, S, NBINS)
 
         ti, t_rho, t_area = texture_means.element_means(scene, fshape, fface, T, A, tri, key_of,
                                                          uniq, area)
         rho[ti], area[ti] = t_rho, t_area
     n = nsum / np.maximum(np.linalg.norm(nsum, axis=1, keepdims=True), 1e-300)
-    vox = grid.unkey(uniq // (S * 26))
+    vox = grid.unkey(uniq // (S * NBINS))
     bmin, bmax = _element_boxes(grid, T, tri, P, inv, ne, vox, delta)
-    shape = ((uniq // 26) % S).astype(np.int32)
+    shape = ((uniq // NBINS) % S).astype(np.int32)
     rim_start, rim = rims.rim_facets(V, F, N, fshape, tri, inv, n, bmin, bmax, grid.h, vox,
                                      shape)
-    obin = uniq % 26
+    obin = uniq % NBINS
     side = np.zeros(ne, np.int8)
     arrays = {"vox": vox, "uniq": uniq, "p": p, "n": n, "area": area, "rho": rho, "E": E,
               "shape": shape, "obin": obin, "side": side, "bmin": bmin, "bmax": bmax,
@@ -349,13 +363,13 @@ def _weighted_samples(T, N, A, origin, delta, progress=None, h=None):
 
 
 def _element_keys(grid: Grid, T, N, fshape, tri, P, S: int):
-    """Element key of every sample, ``(voxel key * S + shape) * 26 + orientation bin``:
+    """Element key of every sample, ``(voxel key * S + shape) * NBINS + orientation bin``:
     the sorted distinct keys and each sample's index into them."""
     # voxel of each sample; a sample exactly on a voxel face (a facet edge on a grid plane) goes
     # to the side of its own facet: nudge it a hair towards the facet's centroid
     ekey = voxel_kernels.sample_keys(T, tri, P, np.asarray(grid.origin, np.float64),
                                      float(grid.h), np.asarray(grid.dims, np.int64),
-                                     fshape.astype(np.int64), _face_bins(N), S)
+                                     fshape.astype(np.int64), _face_bins(N), S, NBINS)
     # np.unique(ekey, return_inverse=True), by hashing: few distinct keys, many samples
     first, idx = voxel_kernels.dedup(ekey)
     order = np.argsort(first)
@@ -366,7 +380,7 @@ def _element_keys(grid: Grid, T, N, fshape, tri, P, S: int):
 
 def _face_bins(N: np.ndarray) -> np.ndarray:
     """Orientation bin of every face, (m,) int64: the nearest of :data:`LATTICE_DIRS` (in
-    blocks of faces: no (m, 26) temporary)."""
+    blocks of faces: no (m, NBINS) temporary)."""
     return np.concatenate([np.argmax(N[i:i + 65536] @ LATTICE_DIRS.T, axis=1)
                            for i in range(0, len(N), 65536)]
                           or [np.zeros(0, np.int64)]).astype(np.int64)
@@ -415,7 +429,7 @@ def _with_back_sides(a: dict, b: np.ndarray) -> dict:
     out = {k: np.concatenate([v, v[b]]) for k, v in a.items()}
     out["n"] = np.concatenate([a["n"], -a["n"][b]])
     out["E"] = np.concatenate([a["E"], np.zeros((len(b), 3))])
-    out["obin"] = np.concatenate([a["obin"], 25 - a["obin"][b]])
+    out["obin"] = np.concatenate([a["obin"], NBINS - 1 - a["obin"][b]])
     out["side"] = np.concatenate([a["side"], np.ones(len(b), np.int8)])
     return out
 
@@ -424,10 +438,10 @@ def _sorted_elements(grid: Grid, a: dict, S: int, shape_ids: list[str],
                      rim: np.ndarray) -> Elements:
     """:class:`Elements` sorted by (voxel key, shape, orientation bin, side), with their rim
     facets (rows ``rim``, :func:`_sorted_rims`)."""
-    vkey = a["uniq"] // (S * 26)
+    vkey = a["uniq"] // (S * NBINS)
     shape, obin, side = a["shape"], a["obin"], a["side"]
     order = np.lexsort((side, obin, shape, vkey))
-    group = (shape.astype(np.int64) * 26 + obin) * 2 + side
+    group = (shape.astype(np.int64) * NBINS + obin) * 2 + side
     return Elements(
         grid=grid, key=vkey[order], ijk=a["vox"][order], p=a["p"][order], n=a["n"][order],
         area=a["area"][order], rho=a["rho"][order], E=a["E"][order], shape=shape[order],
