@@ -37,16 +37,17 @@ largest ``hat e`` over the shapes and channels that are lit (a channel under 1e-
 brightest non-emitting shape's mean is left out: a relative error of nothing says nothing).
 Cost: one solve with 1/4 of the elements, measured 0.2-0.35x of the solve (``cost`` in the
 estimate's dict).  ``reports/figure-error-estimate/`` checks it against the true error versus
-path on the bundled scenes (2^21 samples per shape): within a factor 2 in 6 of 9 runs (x0.59 to
-x1.92) with the R 5 default, the direct light's digital shifts and the lines' crease guard
-(:mod:`..transport.lines`; before the guard 7 of 9: it moved the textured room at default from
-x1.83 to x2.03).  The other misses: the Cornell box
-at draft overstates (x2.94: its 16-voxel solve is far from the asymptotic range), and the room
-at default understates (x0.21: its table-top's error comes from the light inside the lampshade,
-which does not fall with the resolution, -3.05 / -2.06 / -2.65 / -1.88% at 51 / 64 / 102 / 160
-voxels, so two resolutions agree on it).  Before R 5 and the shifts: 8 of 9 (x0.57 to x1.94, the
-miss the Cornell box at default, x2.07); it was 6 of 9, with x4.0 and x3.8 on the textured room,
-until the caustic photons were taken over the footprint disc (:mod:`.caustics`): its metal
+path on the bundled scenes (2^21 samples per shape): within a factor 2 in 6 of 9 runs (x0.56 to
+x1.92) with the R 5 default, the direct light's digital shifts, the lines' crease guard
+(:mod:`..transport.lines`) and the 98 orientation bins (:mod:`..voxels.voxelize`).  The misses:
+the Cornell box at draft overstates (x2.92: its 16-voxel solve is far from the asymptotic
+range), the textured room at default overstates (x2.16; x1.83 before the crease guard), and the
+room at default understates (x0.46: its table-top's error comes from the light inside the
+lampshade, which fell little with the resolution, -3.05 / -2.06 / -2.65 / -1.88% at 51 / 64 /
+102 / 160 voxels with 26 bins, so two resolutions agree on it).  Before R 5 and the
+shifts: 8 of 9 (x0.57 to x1.94, the miss the Cornell box at default, x2.07); it was 6 of 9,
+with x4.0 and x3.8 on the textured room, until the caustic photons were taken over the footprint
+disc (:mod:`.caustics`): its metal
 ball's photons had made hot sliver elements, its ceiling 7.9% too bright at 16 voxels.  On
 scenes written outside the project: Mitsuba's ``cornell_box()`` x0.93 (draft) and x1.07
 (default); before R 5 and the shifts, a room lit through a window pane x0.95 and x0.43 (its
